@@ -137,7 +137,7 @@ class TrackResult:
                 k += 1
         return out
 
-    def summary(self) -> str:
+    def summary(self, warnings: bool = True) -> str:
         """Human-readable summary: frames, lost frames per point and where."""
         n = len(self.t)
         lines = [f"tracked {self.n_points} point(s) over {n} frames "
@@ -163,7 +163,8 @@ class TrackResult:
                          f"{nores} frames without a valid reference point")
         if self.reference_updates:
             lines.append(f"  {len(self.reference_updates)} reference update(s) (see the JSON sidecar)")
-        lines += [f"  warning: {w}" for w in self.warnings]
+        if warnings:
+            lines += [f"  warning: {w}" for w in self.warnings]
         return "\n".join(lines)
 
     def provenance(self) -> dict:

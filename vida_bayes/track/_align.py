@@ -37,6 +37,11 @@ import numpy as np
 #: eigenvalue of the Gaussian-smoothed patch, grey levels^2 / px^2).
 MIN_TEXTURE = 2.0
 
+#: Gaussian smoothing (px) applied to template and input before ECC, and
+#: the margin of real pixels kept around them while smoothing.
+SMOOTH_SIGMA = 1.0
+SMOOTH_MARGIN = 4
+
 
 def texture_measure(patch: np.ndarray) -> float:
     """Minimum eigenvalue of the patch's mean structure tensor.
@@ -89,7 +94,7 @@ class PatchTracker:
 
         self._cv2 = cv2
         self.patch = int(patch)
-        self.ref0 = np.ascontiguousarray(grey0[y0:y0 + patch, x0:x0 + patch], dtype=np.float32)
+        self.ref0 = self._cut(grey0, (x0, y0))
         self.ref = self.ref0
         self.search = int(search)
         self.max_search = max_search
@@ -110,7 +115,7 @@ class PatchTracker:
         warp = np.array([[1, 0, guess[0]], [0, 1, guess[1]]], dtype=np.float32)
         try:
             rho, warp = cv2.findTransformECC(template, roi, warp, cv2.MOTION_TRANSLATION,
-                                             self._crit, None, 5)
+                                             self._crit, None, 1)
         except cv2.error:  # did not converge / images uncorrelated
             return -1.0, None
         return float(rho), np.array([warp[0, 2], warp[1, 2]], dtype=float)
@@ -133,13 +138,23 @@ class PatchTracker:
         return np.array([x_lo + loc[0], y_lo + loc[1]], dtype=float), float(peak)
 
     def _refine(self, template, grey, coarse):
-        """ECC refinement of ``template`` around the integer ``coarse`` top-left."""
+        """ECC refinement of ``template`` around the integer ``coarse`` top-left.
+
+        Both images are smoothed *here*, with real neighbouring pixels as
+        margin, and ECC's own smoothing is turned off (``gaussFiltSize=1``):
+        ECC would smooth the small template with reflected borders but the
+        input with real neighbours, which biases the estimate by a few
+        hundredths of a pixel.
+        """
         h, w = grey.shape
-        p, m = self.patch, 4
+        p, m, b = self.patch, 4, SMOOTH_MARGIN
         x, y = int(coarse[0]), int(coarse[1])
         x_lo, y_lo = max(0, x - m), max(0, y - m)
         x_hi, y_hi = min(w, x + p + m), min(h, y + p + m)
-        roi = grey[y_lo:y_hi, x_lo:x_hi].astype(np.float32)
+        bx_lo, by_lo = max(0, x_lo - b), max(0, y_lo - b)
+        big = grey[by_lo:min(h, y_hi + b), bx_lo:min(w, x_hi + b)].astype(np.float32)
+        big = self._cv2.GaussianBlur(big, (0, 0), SMOOTH_SIGMA)
+        roi = np.ascontiguousarray(big[y_lo - by_lo:y_hi - by_lo, x_lo - bx_lo:x_hi - bx_lo])
         rho, t = self._ecc(template, roi, (x - x_lo, y - y_lo))
         if t is None:
             return rho, None
@@ -199,9 +214,21 @@ class PatchTracker:
         return self._refine(template, grey, coarse)
 
     def _cut(self, grey, pos):
-        """The patch whose top-left is at the sub-pixel position ``pos``."""
+        """The smoothed patch whose top-left is at the (sub-pixel) position ``pos``.
+
+        Cut with a margin of real pixels, smoothed, then cropped -- exactly as
+        :meth:`_refine` prepares the input -- so that template and input see
+        the same filter.
+        """
+        cv2 = self._cv2
+        p, b = self.patch, SMOOTH_MARGIN
         h, w = grey.shape
-        x_lo, y_lo = max(0, int(pos[0]) - 2), max(0, int(pos[1]) - 2)
-        roi = grey[y_lo:min(h, y_lo + self.patch + 5), x_lo:min(w, x_lo + self.patch + 5)]
-        c = (float(pos[0] - x_lo + (self.patch - 1) / 2), float(pos[1] - y_lo + (self.patch - 1) / 2))
-        return self._cv2.getRectSubPix(roi.astype(np.float32), (self.patch, self.patch), c)
+        x, y = float(pos[0]), float(pos[1])
+        x_lo, y_lo = max(0, int(np.floor(x)) - b - 1), max(0, int(np.floor(y)) - b - 1)
+        x_hi, y_hi = min(w, int(np.ceil(x)) + p + b + 1), min(h, int(np.ceil(y)) + p + b + 1)
+        big = cv2.GaussianBlur(grey[y_lo:y_hi, x_lo:x_hi].astype(np.float32), (0, 0), SMOOTH_SIGMA)
+        if x == int(x) and y == int(y):
+            xi, yi = int(x) - x_lo, int(y) - y_lo
+            return np.ascontiguousarray(big[yi:yi + p, xi:xi + p])
+        c = (x - x_lo + (p - 1) / 2, y - y_lo + (p - 1) / 2)
+        return cv2.getRectSubPix(big, (p, p), c)

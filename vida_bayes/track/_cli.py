@@ -74,7 +74,7 @@ def register(subparsers) -> None:
 
 def run(args) -> int:
     from .._errors import VidaInputError
-    from . import make_preview, track
+    from . import make_preview, sidecar_path, track
 
     if not args.point:
         raise VidaInputError("no point to track; give at least one --point X,Y "
@@ -99,7 +99,7 @@ def run(args) -> int:
                 progress=not args.no_progress)
     for w in res.warnings:
         print(f"vida track: warning: {w}", file=sys.stderr)
-    print(res.summary())
-    print(f"wrote {args.out} and its sidecar {__import__('vida_bayes.track', fromlist=['sidecar_path']).sidecar_path(args.out)}"
+    print(res.summary(warnings=False))
+    print(f"wrote {args.out} and its sidecar {sidecar_path(args.out)}"
           f" ({res.elapsed_s:.1f} s, {len(res.t) / max(res.elapsed_s, 1e-9):.0f} frames/s)")
     return 0
