@@ -468,30 +468,46 @@ def track(video, points, *, patch: int = 31, start: float | None = None, end: fl
             total = info.n_announced - first
         from tqdm import tqdm
 
-        bar = tqdm(total=total, unit="frame", file=sys.stderr, disable=not progress,
+        bar = tqdm(total=total, unit="frame", file=sys.stderr, disable=None if progress else True,
                    desc=f"vida track {Path(info.path).name}", leave=False, dynamic_ncols=True)
         bar.update(1)
         reader = FrameReader(cap, first + 1, stop)
-        for k, grey, ms in reader:
-            pos = np.full((npt + nref, 2), np.nan)
-            q = np.full(npt + nref, -1.0)
-            okk = np.zeros(npt + nref, dtype=bool)
-            for j, tr in enumerate(trackers):
-                m = tr.update(grey, k)
-                pos[j] = (m.x, m.y)
-                q[j], okk[j] = m.quality, m.ok
+        try:
+            rows = _run_trackers(reader, trackers, npt + nref, bar)
+        finally:
+            bar.close()
+        for pos, q, okk, k, ms in rows:
             rows_pos.append(pos)
             rows_q.append(q)
             rows_ok.append(okk)
             frames.append(k)
             msecs.append(ms)
-            bar.update(1)
-        bar.close()
         n_read = frames[-1] + 1
         decoder_stopped = reader.ended_by_decoder
     finally:
         cap.release()
+    return _finish(st, info, trackers, rows_pos, rows_q, rows_ok, frames, msecs, n_read,
+                   decoder_stopped, strict_decode, time_source, min_quality, t_start, preview, out)
 
+
+def _run_trackers(reader, trackers, n, bar):
+    rows = []
+    for k, grey, ms in reader:
+        pos = np.full((n, 2), np.nan)
+        q = np.full(n, -1.0)
+        okk = np.zeros(n, dtype=bool)
+        for j, tr in enumerate(trackers):
+            m = tr.update(grey, k)
+            pos[j] = (m.x, m.y)
+            q[j], okk[j] = m.quality, m.ok
+        rows.append((pos, q, okk, k, ms))
+        bar.update(1)
+    return rows
+
+
+def _finish(st, info, trackers, rows_pos, rows_q, rows_ok, frames, msecs, n_read, decoder_stopped,
+            strict_decode, time_source, min_quality, t_start, preview, out):
+    npt, nref, patch = len(st["pts"]), len(st["refs"]), st["patch"]
     warnings = []
     partial = False
     n_ann = info.n_announced

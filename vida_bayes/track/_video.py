@@ -7,6 +7,7 @@ GIL inside OpenCV) overlaps with tracking on a second core.
 """
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import os
@@ -27,6 +28,42 @@ def _cv2():
     import cv2
 
     return cv2
+
+
+@contextlib.contextmanager
+def _quiet_opencv(cv2):
+    """Silence OpenCV's own log lines (e.g. "Could not find decoder") for a block."""
+    try:
+        lg = cv2.utils.logging
+        old = lg.getLogLevel()
+        lg.setLogLevel(lg.LOG_LEVEL_SILENT)
+    except AttributeError:  # pragma: no cover - builds without the logging utils
+        yield
+        return
+    try:
+        yield
+    finally:
+        lg.setLogLevel(old)
+
+
+def _container_kind(path: Path) -> str | None:
+    """Name the container from its magic bytes (and the AVI video codec tag)."""
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4096)
+    except OSError:
+        return None
+    if head[:4] == b"RIFF" and head[8:12] == b"AVI ":
+        k = head.find(b"vids")
+        tag = head[k + 4:k + 8].decode("latin-1") if k >= 0 else "?"
+        return f"an AVI file (video codec tag {tag!r})"
+    if head[4:8] == b"ftyp":
+        return "an MP4/MOV file"
+    if head[:4] == b"\x1a\x45\xdf\xa3":
+        return "a Matroska/WebM file"
+    if head[:4] == b"OggS":
+        return "an Ogg file"
+    return None
 
 
 @dataclasses.dataclass
@@ -61,8 +98,15 @@ def open_video(path):
             fh.read(1)
     except OSError as exc:
         raise VidaInputError(f"cannot read video {str(p)!r} ({exc.strerror}); check its permissions") from None
-    cap = cv2.VideoCapture(str(p))
+    with _quiet_opencv(cv2):
+        cap = cv2.VideoCapture(str(p))
     if not cap.isOpened():
+        kind = _container_kind(p)
+        if kind:
+            raise VidaInputError(
+                f"{str(p)!r} is {kind} but OpenCV cannot decode it (no decoder for its codec in this "
+                "build, or a damaged header); re-encode it, e.g. "
+                "`ffmpeg -i INPUT -c:v libx264 -pix_fmt yuv420p out.mp4`")
         raise VidaInputError(
             f"OpenCV cannot open {str(p)!r}: not a video, or a container/codec this OpenCV build "
             "cannot read; convert it, e.g. `ffmpeg -i INPUT -c:v libx264 -pix_fmt yuv420p out.mp4`")
@@ -122,7 +166,8 @@ class FrameReader:
         cap, k = self._cap, self._next
         try:
             while not self._halt.is_set() and (self._stop is None or k < self._stop):
-                ok, frame = cap.read()
+                with _quiet_opencv(cv2):
+                    ok, frame = cap.read()
                 if not ok or frame is None:
                     self.ended_by_decoder = True
                     break
