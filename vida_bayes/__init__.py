@@ -1,0 +1,47 @@
+"""vida_bayes: Video Input Driven Animation, made Bayesian.
+
+Pipeline (one subpackage per stage)::
+
+    track -> fit -> phenomena -> synthesis -> report -> calibration
+
+The public functions are re-exported here lazily so that ``import vida_bayes``
+stays cheap (OpenCV and matplotlib are imported only where used).
+"""
+from __future__ import annotations
+
+import importlib
+
+__version__ = "0.1.0"
+
+# public name -> module that defines it
+_EXPORTS = {
+    "VidaInputError": "vida_bayes._errors",
+    "transfer_function": "vida_bayes.oscillator",
+    "rho2": "vida_bayes.oscillator",
+    "phase": "vida_bayes.oscillator",
+    "beam_shape": "vida_bayes.oscillator",
+    "c_shape": "vida_bayes.oscillator",
+    "dft": "vida_bayes.spectral",
+    "simulate_oscillator": "vida_bayes.simulate",
+    "simulate": "vida_bayes.simulate",
+    "load_card": "vida_bayes.cards",
+    "read_tracks": "vida_bayes.tracks_io",
+    "track": "vida_bayes.track",
+    "paper_estimate": "vida_bayes.fit.paper",
+    "whittle_loglike": "vida_bayes.fit.likelihood",
+    "fit": "vida_bayes.fit",
+    "force_draws": "vida_bayes.fit.force",
+}
+
+__all__ = sorted(_EXPORTS) + ["__version__"]
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        module = importlib.import_module(_EXPORTS[name])
+        return getattr(module, name)
+    raise AttributeError(f"module 'vida_bayes' has no attribute {name!r}")
+
+
+def __dir__():
+    return __all__

@@ -1,0 +1,260 @@
+"""Model cards: the physical system and its priors, as TOML files in ``models/``.
+
+A card is named by a path or by the stem of a file shipped in ``models/``
+(``generic_oscillator``, ...).  Every key is checked: an unknown or mistyped
+key is an error that names it, and every prior must be proper and non-empty.
+See ``models/generic_oscillator.toml`` for the documented keys.
+"""
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ._errors import VidaInputError
+from .priors import Prior, parse_prior
+
+#: Folder of the cards shipped with the project.
+MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+
+_TOP_KEYS = {"card", "prior", "force_spectrum", "rest", "sampler", "simulate", "phenomenon"}
+_CARD_KEYS = {"name", "description", "signal", "signal_units"}
+_PRIOR_KEYS = {"omega0", "zeta", "gamma", "sigma_noise"}
+_SPECTRUM_KEYS = {"kind", "n_knots", "min_spacing_octaves", "level", "step_sd"}
+_REST_KEYS = {"kind", "prior"}
+_SAMPLER_DEFAULTS = {
+    "n_walkers": 32,
+    "min_steps": 1000,
+    "max_steps": 30000,
+    "check_every": 500,
+    "tau_multiple": 50.0,
+    "tau_rtol": 0.05,
+    "n_starts": 8,
+}
+_SIM_KEYS = {"omega0", "zeta", "gamma", "sigma_noise", "x_rest", "force_mean", "force_psd", "oversample"}
+_SIM_PSD_KEYS = {"kind", "level", "corner_hz", "slope"}
+
+
+@dataclass
+class SamplerSettings:
+    """How long and how widely emcee runs (``[sampler]`` in a card)."""
+
+    n_walkers: int = 32
+    min_steps: int = 1000
+    max_steps: int = 30000
+    check_every: int = 500
+    tau_multiple: float = 50.0
+    tau_rtol: float = 0.05
+    n_starts: int = 8
+
+
+@dataclass
+class Card:
+    """A validated model card.
+
+    Attributes
+    ----------
+    name, description : str
+    signal : str
+        ``displacement`` (pixels) or ``angle`` (radians): which tracks column
+        the card expects by default.
+    signal_units : str
+        Units of the observed signal (``px`` or ``rad``).
+    priors : dict of str -> Prior
+        ``omega0`` (rad/s), ``zeta`` or ``gamma`` (1/s), ``sigma_noise``.
+    damping : str
+        Which damping parameter carries the prior: ``"zeta"`` or ``"gamma"``.
+    n_knots, min_spacing_octaves, level_prior, step_sd :
+        The free force spectrum: ``log G_u`` at ``n_knots`` log-spaced knots,
+        piecewise linear in log-log, first knot ``level_prior`` (on
+        ``ln G_u``, G_u in signal²/s⁴/Hz), random-walk steps with standard
+        deviation ``step_sd * sqrt(spacing in octaves)``.
+    rest_kind : str
+        ``data_mean`` (no mean force), ``offset`` (``x_rest - mean(y)`` has
+        ``rest_prior``) or ``absolute`` (``x_rest`` has ``rest_prior``).
+    sampler : SamplerSettings
+    simulate : dict
+        Truth used by ``vida simulate`` (validated).
+    raw : dict
+        The parsed TOML, for phenomenon modules.
+    """
+
+    name: str
+    description: str
+    signal: str
+    signal_units: str
+    priors: dict
+    damping: str
+    n_knots: int
+    min_spacing_octaves: float
+    level_prior: Prior
+    step_sd: float
+    rest_kind: str
+    rest_prior: Prior | None
+    sampler: SamplerSettings
+    simulate: dict
+    path: Path | None = None
+    raw: dict = field(default_factory=dict)
+
+    def lowest_frequency_hz(self) -> float:
+        """Lowest natural frequency the prior allows (Hz)."""
+        lo, _ = self.priors["omega0"].bounds()
+        p = self.priors["omega0"]
+        if lo is None:  # lognormal: 3 sigma below the median
+            return float(np.exp(np.log(p.a) - 3 * p.b) / (2 * np.pi))
+        return float(np.exp(lo) / (2 * np.pi))
+
+
+def _check_keys(table: dict, allowed: set, where: str) -> None:
+    if not isinstance(table, dict):
+        raise VidaInputError(f"{where}: expected a table")
+    for key in table:
+        if key not in allowed:
+            hint = ", ".join(sorted(allowed))
+            raise VidaInputError(f"unknown key '{where}.{key}' in the model card (allowed here: {hint})")
+
+
+def resolve_card_path(card: str | Path) -> Path:
+    """Find a card by path or by the name of a card shipped in ``models/``."""
+    p = Path(card)
+    if p.is_file():
+        return p
+    for candidate in (MODELS_DIR / f"{card}.toml", MODELS_DIR / str(card)):
+        if candidate.is_file():
+            return candidate
+    shipped = sorted(q.stem for q in MODELS_DIR.glob("*.toml"))
+    raise VidaInputError(
+        f"model card '{card}' not found: give a path to a TOML file or one of: {', '.join(shipped) or '(none)'}"
+    )
+
+
+def _number(table, key, where, default=None, positive=False, integer=False):
+    if key not in table:
+        if default is None:
+            raise VidaInputError(f"{where}: missing required key '{key}'")
+        return default
+    v = table[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+        raise VidaInputError(f"{where}.{key}: must be a finite number, got {v!r}")
+    if integer and int(v) != v:
+        raise VidaInputError(f"{where}.{key}: must be an integer, got {v!r}")
+    if positive and v <= 0:
+        raise VidaInputError(f"{where}.{key}: must be > 0, got {v!r}")
+    return int(v) if integer else float(v)
+
+
+def load_card(card: str | Path) -> Card:
+    """Read and validate a model card.
+
+    Parameters
+    ----------
+    card : str or Path
+        A path to a TOML file, or the name of a card in ``models/``.
+
+    Raises
+    ------
+    VidaInputError
+        On a missing file, invalid TOML, an unknown key (named), or an
+        improper or empty prior.
+    """
+    path = resolve_card_path(card)
+    try:
+        raw = tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise VidaInputError(f"model card {path}: not valid TOML ({exc})") from None
+    return card_from_dict(raw, path=path)
+
+
+def card_from_dict(raw: dict, path: Path | None = None) -> Card:
+    """Validate a parsed card (see :func:`load_card`)."""
+    _check_keys(raw, _TOP_KEYS, "card file")
+    meta = raw.get("card", {})
+    _check_keys(meta, _CARD_KEYS, "card")
+    name = str(meta.get("name", path.stem if path else "card"))
+    signal = meta.get("signal", "displacement")
+    if signal not in ("displacement", "angle"):
+        raise VidaInputError(f"card.signal: must be 'displacement' or 'angle', got {signal!r}")
+    units = str(meta.get("signal_units", "px" if signal == "displacement" else "rad"))
+
+    ptab = raw.get("prior", {})
+    _check_keys(ptab, _PRIOR_KEYS, "prior")
+    for required in ("omega0", "sigma_noise"):
+        if required not in ptab:
+            raise VidaInputError(f"the model card needs a [prior.{required}] table")
+    if ("zeta" in ptab) == ("gamma" in ptab):
+        raise VidaInputError("the model card needs exactly one of [prior.zeta] or [prior.gamma]")
+    damping = "zeta" if "zeta" in ptab else "gamma"
+    priors = {k: parse_prior(k, v, f"prior.{k}") for k, v in ptab.items()}
+    for k in ("omega0", "sigma_noise", damping):
+        if not priors[k].log_scale:
+            raise VidaInputError(f"prior.{k}: a positive quantity needs a loguniform or lognormal prior")
+
+    spec = raw.get("force_spectrum", {})
+    _check_keys(spec, _SPECTRUM_KEYS, "force_spectrum")
+    kind = spec.get("kind", "free")
+    if kind != "free":
+        raise VidaInputError(f"force_spectrum.kind: unknown kind {kind!r} (this card type supports 'free')")
+    n_knots = _number(spec, "n_knots", "force_spectrum", 8, positive=True, integer=True)
+    if n_knots < 2:
+        raise VidaInputError("force_spectrum.n_knots: need at least 2 knots")
+    min_spacing = _number(spec, "min_spacing_octaves", "force_spectrum", 1.0 / 3.0, positive=True)
+    if "level" not in spec:
+        raise VidaInputError("the model card needs force_spectrum.level (a prior on ln G_u at the lowest knot)")
+    level_prior = parse_prior("force_level", spec["level"], "force_spectrum.level")
+    if not level_prior.log_scale:
+        raise VidaInputError("force_spectrum.level: the PSD level is positive; use loguniform or lognormal")
+    step_sd = _number(spec, "step_sd", "force_spectrum", 1.5, positive=True)
+
+    rest = raw.get("rest", {})
+    _check_keys(rest, _REST_KEYS, "rest")
+    rest_kind = rest.get("kind", "data_mean")
+    if rest_kind not in ("data_mean", "offset", "absolute"):
+        raise VidaInputError(f"rest.kind: must be 'data_mean', 'offset' or 'absolute', got {rest_kind!r}")
+    rest_prior = None
+    if rest_kind != "data_mean":
+        if "prior" not in rest:
+            raise VidaInputError(f"rest.kind = '{rest_kind}' needs a rest.prior table")
+        rest_prior = parse_prior("x_rest", rest["prior"], "rest.prior")
+
+    stab = raw.get("sampler", {})
+    _check_keys(stab, set(_SAMPLER_DEFAULTS), "sampler")
+    settings = {}
+    for key, default in _SAMPLER_DEFAULTS.items():
+        settings[key] = _number(stab, key, "sampler", default, positive=True, integer=isinstance(default, int))
+    sampler = SamplerSettings(**settings)
+    if sampler.n_walkers < 2 * (3 + n_knots):
+        raise VidaInputError(
+            f"sampler.n_walkers: {sampler.n_walkers} is too few for {3 + n_knots} parameters; use at least {2 * (3 + n_knots)}"
+        )
+
+    sim = raw.get("simulate", {})
+    _check_keys(sim, _SIM_KEYS, "simulate")
+    if "force_psd" in sim:
+        _check_keys(sim["force_psd"], _SIM_PSD_KEYS, "simulate.force_psd")
+    if "zeta" in sim and "gamma" in sim:
+        raise VidaInputError("simulate: give zeta or gamma, not both")
+
+    phen = raw.get("phenomenon", {})
+    if phen:
+        raise VidaInputError("phenomenon: this version of vida_bayes knows no phenomenon tables yet")
+
+    return Card(
+        name=name,
+        description=str(meta.get("description", "")),
+        signal=signal,
+        signal_units=units,
+        priors=priors,
+        damping=damping,
+        n_knots=n_knots,
+        min_spacing_octaves=min_spacing,
+        level_prior=level_prior,
+        step_sd=step_sd,
+        rest_kind=rest_kind,
+        rest_prior=rest_prior,
+        sampler=sampler,
+        simulate=sim,
+        path=path,
+        raw=raw,
+    )

@@ -1,0 +1,185 @@
+"""The posterior of the oscillator: parameters, priors and the vectorised log-probability.
+
+Sampled coordinates (all unconstrained, DESIGN.md)::
+
+    theta = [ln omega0, ln gamma, ln sigma_noise, ln G_0, ..., ln G_{K-1}]
+
+``omega0`` in rad/s, ``gamma`` in 1/s, ``sigma_noise`` in signal units and
+``G_k`` the one-sided force PSD at the knots ((signal/s²)²/Hz).  The prior on
+damping may be stated on ``zeta = gamma / (2 omega0)``; the map from
+``(ln omega0, ln gamma)`` to ``(ln omega0, ln zeta)`` is a shift, so its
+Jacobian is 1.  The knots carry a random-walk (smoothness) prior.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..cards import Card
+from ..oscillator import transfer_power
+from ..spectral import analysis_bins
+from .likelihood import WhittleKernel, model_spectrum, tapered_power, whittle_loglike
+from .spectrum import interpolation_matrix, knot_frequencies
+
+BASE_NAMES = ("log_omega0", "log_gamma", "log_sigma_noise")
+
+
+class OscillatorModel:
+    """Vectorised log-posterior of one tracked signal under a model card.
+
+    Parameters
+    ----------
+    y : array_like
+        The signal, evenly sampled.
+    dt : float
+        Sampling period (s).
+    card : Card
+        Model card with the priors.
+
+    Calling the model on ``theta`` of shape ``(W, D)`` returns the log
+    posterior, shape ``(W,)``, with ``-inf`` for every non-finite value.
+    """
+
+    def __init__(self, y, dt: float, card: Card):
+        self.y = np.asarray(y, dtype=float)
+        self.dt = float(dt)
+        self.n = len(self.y)
+        self.card = card
+        self.spectrum = analysis_bins(self.y, self.dt)
+        self.omega = self.spectrum.omega
+        self.power = tapered_power(self.y)
+        self.knots_hz = knot_frequencies(self.n, self.dt, card.n_knots, card.min_spacing_octaves)
+        self.B = interpolation_matrix(self.knots_hz, self.spectrum.freq)
+        spacing = np.log2(self.knots_hz[-1] / self.knots_hz[0]) / (card.n_knots - 1)
+        self.step_sd = card.step_sd * np.sqrt(spacing)
+        self.n_knots = card.n_knots
+        self.names = list(BASE_NAMES) + [f"log_psd_{k}" for k in range(card.n_knots)]
+        self.ndim = len(self.names)
+        self.kernel = WhittleKernel(self.omega, self.power, self.B, self.dt, self.n)
+
+    # -- unpacking -------------------------------------------------------------
+    def unpack(self, theta) -> dict:
+        """Physical parameters from ``theta`` (..., D)."""
+        theta = np.asarray(theta, dtype=float)
+        omega0 = np.exp(theta[..., 0])
+        gamma = np.exp(theta[..., 1])
+        return {
+            "omega0": omega0,
+            "gamma": gamma,
+            "sigma_noise": np.exp(theta[..., 2]),
+            "zeta": gamma / (2 * omega0),
+            "f0": omega0 / (2 * np.pi),
+            "log_psd_knots": theta[..., 3 : 3 + self.n_knots],
+        }
+
+    def pack(self, omega0, gamma, sigma_noise, log_psd_knots) -> np.ndarray:
+        """``theta`` from physical values (inverse of :meth:`unpack`)."""
+        return np.concatenate([[np.log(omega0), np.log(gamma), np.log(sigma_noise)], np.asarray(log_psd_knots, float)])
+
+    # -- prior -----------------------------------------------------------------
+    def log_prior(self, theta) -> np.ndarray:
+        theta = np.atleast_2d(theta)
+        pri = self.card.priors
+        lp = pri["omega0"].logpdf(theta[:, 0]) + pri["sigma_noise"].logpdf(theta[:, 2])
+        if self.card.damping == "zeta":
+            lp = lp + pri["zeta"].logpdf(theta[:, 1] - np.log(2.0) - theta[:, 0])
+        else:
+            lp = lp + pri["gamma"].logpdf(theta[:, 1])
+        knots = theta[:, 3 : 3 + self.n_knots]
+        lp = lp + self.card.level_prior.logpdf(knots[:, 0])
+        steps = np.diff(knots, axis=1) / self.step_sd
+        lp = lp - 0.5 * np.sum(steps**2, axis=1) - (self.n_knots - 1) * np.log(self.step_sd * np.sqrt(2 * np.pi))
+        return lp
+
+    def sample_prior(self, rng: np.random.Generator, size: int) -> np.ndarray:
+        """Draws of ``theta`` from the prior, shape (size, D)."""
+        pri = self.card.priors
+        out = np.empty((size, self.ndim))
+        out[:, 0] = pri["omega0"].sample(rng, size)
+        if self.card.damping == "zeta":
+            out[:, 1] = pri["zeta"].sample(rng, size) + np.log(2.0) + out[:, 0]
+        else:
+            out[:, 1] = pri["gamma"].sample(rng, size)
+        out[:, 2] = pri["sigma_noise"].sample(rng, size)
+        k0 = self.card.level_prior.sample(rng, size)
+        steps = rng.normal(0.0, self.step_sd, (size, self.n_knots - 1))
+        out[:, 3] = k0
+        out[:, 4 : 3 + self.n_knots] = k0[:, None] + np.cumsum(steps, axis=1)
+        return out
+
+    # -- likelihood --------------------------------------------------------------
+    def expected_power(self, theta):
+        """``(lambda, force_part)`` of the tapered periodogram, each (W, M)."""
+        theta = np.atleast_2d(theta)
+        p = self.unpack(theta)
+        log_psd = p["log_psd_knots"] @ self.B.T
+        return model_spectrum(
+            self.omega, p["omega0"], p["gamma"], p["sigma_noise"], log_psd, p["log_psd_knots"][:, -1], self.dt, self.n
+        )
+
+    def log_likelihood(self, theta) -> np.ndarray:
+        theta = np.atleast_2d(theta)
+        return self.kernel.loglike(
+            np.exp(theta[:, 0]), np.exp(theta[:, 1]), np.exp(theta[:, 2]), theta[:, 3 : 3 + self.n_knots]
+        )
+
+    def log_likelihood_reference(self, theta) -> np.ndarray:
+        """The same value through the plain, allocating functions (for tests)."""
+        lam, _ = self.expected_power(theta)
+        return whittle_loglike(self.power, lam)
+
+    def __call__(self, theta) -> np.ndarray:
+        theta = np.atleast_2d(np.asarray(theta, dtype=float))
+        lp = self.log_prior(theta)
+        ok = np.isfinite(lp) & np.all(np.isfinite(theta), axis=1)
+        if ok.all():
+            with np.errstate(over="ignore", invalid="ignore"):
+                out = lp + self.log_likelihood(theta)
+            out[~np.isfinite(out)] = -np.inf
+            return out
+        out = np.full(theta.shape[0], -np.inf)
+        if np.any(ok):
+            with np.errstate(over="ignore", invalid="ignore"):
+                ll = self.log_likelihood(theta[ok])
+            out[ok] = lp[ok] + ll
+        out[~np.isfinite(out)] = -np.inf
+        return out
+
+    # -- starting points -----------------------------------------------------------
+    def knots_from_data(self, omega0: float, gamma: float, sigma_noise: float) -> np.ndarray:
+        """Rough ``ln G`` at the knots: the periodogram divided by ``|H|²``, noise removed."""
+        n, dt = self.n, self.dt
+        h2 = transfer_power(self.omega, omega0, gamma)
+        g_n = 2 * dt * sigma_noise**2
+        raw = 2 * n * dt * self.power
+        g = np.maximum(raw - g_n, 0.05 * raw) / h2
+        lf, lk = np.log(self.spectrum.freq), np.log(self.knots_hz)
+        half = 0.5 * (lk[1] - lk[0])
+        out = np.empty(self.n_knots)
+        for k, c in enumerate(lk):
+            sel = np.abs(lf - c) <= half
+            if not np.any(sel):
+                sel = np.argsort(np.abs(lf - c))[:3]
+            out[k] = np.log(np.mean(g[sel]) + 1e-300)
+        lo, hi = self.card.level_prior.bounds()
+        if lo is not None:
+            out[0] = np.clip(out[0], lo + 1e-6, hi - 1e-6)
+        return out
+
+    def clip_to_prior(self, omega0, gamma, sigma_noise):
+        """Move a starting point inside the prior's support."""
+        pri = self.card.priors
+
+        def clip(p, z):
+            lo, hi = p.bounds()
+            if lo is None:
+                return z
+            eps = 1e-3 * (hi - lo)
+            return float(np.clip(z, lo + eps, hi - eps))
+
+        lw = clip(pri["omega0"], np.log(omega0))
+        if self.card.damping == "zeta":
+            lg = clip(pri["zeta"], np.log(gamma) - np.log(2.0) - lw) + np.log(2.0) + lw
+        else:
+            lg = clip(pri["gamma"], np.log(gamma))
+        ls = clip(pri["sigma_noise"], np.log(sigma_noise))
+        return float(np.exp(lw)), float(np.exp(lg)), float(np.exp(ls))

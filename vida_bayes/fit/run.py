@@ -1,0 +1,227 @@
+"""Running a fit on an array: the paper's estimator, the mode, emcee, the draws.
+
+This layer takes numbers and returns numbers (:class:`FitResult`); reading
+the tracks file and writing the fit folder live in :mod:`vida_bayes.fit.api`
+and :mod:`vida_bayes.fit.results`.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .._errors import VidaInputError
+from ..cards import Card
+from .model import OscillatorModel
+from .paper import PaperEstimate, paper_estimate
+from .sampler import SamplerRun, find_map, find_stuck_walkers, initial_ball, laplace_covariance, run_emcee
+
+#: Minimum number of natural periods of the prior's lowest frequency in a record.
+MIN_CYCLES = 8.0
+
+
+@dataclass
+class RestSpec:
+    """How the rest position ``x_rest`` is known (paper §4.3).
+
+    ``kind``: ``data_mean`` (x_rest = mean of the signal, no mean force),
+    ``fixed`` (``value``), ``normal`` (``value`` ± ``sd``), ``offset``
+    (mean of the signal + ``value`` ± ``sd``).
+    """
+
+    kind: str = "data_mean"
+    value: float = 0.0
+    sd: float = 0.0
+
+    @classmethod
+    def from_card(cls, card: Card) -> "RestSpec":
+        if card.rest_kind == "data_mean":
+            return cls()
+        p = card.rest_prior
+        if p.dist != "normal":
+            raise VidaInputError("rest.prior: use a normal prior (mean, sd) for the rest position")
+        return cls(kind="offset" if card.rest_kind == "offset" else "normal", value=p.a, sd=p.b)
+
+    def draw(self, mean_y: float, rng: np.random.Generator, size: int) -> np.ndarray:
+        if self.kind == "data_mean":
+            return np.full(size, mean_y)
+        if self.kind == "fixed":
+            return np.full(size, self.value)
+        base = mean_y + self.value if self.kind == "offset" else self.value
+        return base + self.sd * rng.standard_normal(size)
+
+
+@dataclass
+class FitResult:
+    """Everything a fit produced.
+
+    Attributes
+    ----------
+    model : OscillatorModel
+    paper : PaperEstimate
+    run : SamplerRun or None
+        ``None`` for ``method = "paper"``.
+    theta : ndarray, shape (chains, draws, D)
+        Posterior draws of the sampled coordinates (good walkers, after
+        burn-in and thinning).
+    walkers_used, walkers_excluded : ndarray of int
+    x_rest, force_mean : ndarray, shape (chains, draws)
+    lp : ndarray, shape (chains, draws)
+    map_theta : ndarray
+    warnings : list of str
+    """
+
+    model: OscillatorModel
+    paper: PaperEstimate
+    method: str
+    seed: int
+    run: SamplerRun | None = None
+    theta: np.ndarray | None = None
+    lp: np.ndarray | None = None
+    walkers_used: np.ndarray | None = None
+    walkers_excluded: np.ndarray | None = None
+    x_rest: np.ndarray | None = None
+    force_mean: np.ndarray | None = None
+    map_theta: np.ndarray | None = None
+    map_log_prob: float | None = None
+    n_starts: int = 0
+    elapsed_s: float = 0.0
+    rest: RestSpec = field(default_factory=RestSpec)
+    warnings: list = field(default_factory=list)
+
+    def physical(self) -> dict:
+        """Posterior draws of the physical parameters, each (chains, draws)."""
+        p = self.model.unpack(self.theta)
+        p["force_mean"] = self.force_mean
+        p["x_rest"] = self.x_rest
+        return p
+
+    def flat_theta(self) -> np.ndarray:
+        return self.theta.reshape(-1, self.theta.shape[-1])
+
+
+def check_record(card: Card, n: int, dt: float) -> None:
+    """Refuse records too short for the prior's lowest frequency."""
+    duration = n * dt
+    f_lo = card.lowest_frequency_hz()
+    cycles = duration * f_lo
+    if cycles < MIN_CYCLES:
+        raise VidaInputError(
+            f"the record ({duration:.3g} s) holds only {cycles:.1f} cycles of the prior's lowest frequency "
+            f"{f_lo:.3g} Hz; need >= {MIN_CYCLES:g}: use a longer record or raise the lower bound with --f0-range"
+        )
+    f_nyq = 0.5 / dt
+    _, hi = card.priors["omega0"].bounds()
+    if hi is not None and np.exp(hi) / (2 * np.pi) >= f_nyq:
+        raise VidaInputError(
+            f"the prior allows f0 up to {np.exp(hi) / (2 * np.pi):.3g} Hz, at or above the Nyquist frequency "
+            f"{f_nyq:.3g} Hz of this record; lower the upper bound with --f0-range"
+        )
+
+
+def _starts(model: OscillatorModel, paper: PaperEstimate, n_starts: int, rng: np.random.Generator):
+    """Starting points: the paper's estimates, then other peaks and damping guesses."""
+    power = paper.power
+    smooth = np.convolve(power, np.ones(3) / 3, mode="same")
+    peaks = [i for i in range(1, len(smooth) - 1) if smooth[i] >= smooth[i - 1] and smooth[i] >= smooth[i + 1]]
+    peaks = sorted(peaks, key=lambda i: -smooth[i])[:3]
+    omegas = [paper.omega0] + [float(paper.omega[i]) for i in peaks]
+    d_omega = 2 * np.pi / (model.n * model.dt)
+    gammas = [max(paper.gamma, d_omega), 3 * d_omega, 0.3 * paper.omega0 * 0.1, 2 * max(paper.gamma, d_omega)]
+    cands = []
+    for w in omegas:
+        for g in gammas:
+            cands.append((w, g))
+    seen, starts = set(), []
+    for w, g in cands:
+        key = (round(np.log(w), 2), round(np.log(g), 1))
+        if key in seen:
+            continue
+        seen.add(key)
+        w_c, g_c, s_c = model.clip_to_prior(w, g, max(paper.sigma_noise, 1e-12))
+        knots = model.knots_from_data(w_c, g_c, s_c)
+        starts.append(model.pack(w_c, g_c, s_c, knots))
+        if len(starts) >= n_starts:
+            break
+    return starts
+
+
+def fit_signal(
+    y,
+    dt: float,
+    card: Card,
+    method: str = "bayes",
+    seed: int = 0,
+    progress: bool = False,
+    rest: RestSpec | None = None,
+) -> FitResult:
+    """Fit one evenly sampled signal.
+
+    Parameters
+    ----------
+    y : array_like
+        Signal samples (signal units).
+    dt : float
+        Sampling period (s).
+    card : Card
+        Model card (priors and sampler settings).
+    method : {"bayes", "paper"}
+    seed : int
+        Seed for every random choice (optimiser starts, walkers, emcee, rest draws).
+    progress : bool
+        Show emcee's progress on stderr.
+    rest : RestSpec, optional
+        Overrides the card's rest-position rule.
+    """
+    t_start = time.perf_counter()
+    y = np.asarray(y, dtype=float)
+    n = len(y)
+    check_record(card, n, dt)
+    model = OscillatorModel(y, dt, card)
+    paper = paper_estimate(y, dt)
+    rest = rest or RestSpec.from_card(card)
+    result = FitResult(model=model, paper=paper, method=method, seed=seed, rest=rest)
+    if method == "paper":
+        result.elapsed_s = time.perf_counter() - t_start
+        return result
+    if method != "bayes":
+        raise VidaInputError(f"--method must be 'bayes' or 'paper', got {method!r}")
+
+    rng = np.random.default_rng(seed)
+    settings = card.sampler
+    starts = _starts(model, paper, settings.n_starts, rng)
+    best, best_lp, all_results = find_map(model, starts)
+    result.map_theta, result.map_log_prob, result.n_starts = best, best_lp, len(all_results)
+    cov = laplace_covariance(model, best)
+    p0 = initial_ball(model, best, cov, settings.n_walkers, rng)
+    run = run_emcee(model, p0, settings, seed=int(rng.integers(2**31)), progress=progress)
+    result.run = run
+    post_lp = run.log_prob[run.burn_in :]
+    stuck, info = find_stuck_walkers(post_lp, run.acceptance)
+    good = np.setdiff1d(np.arange(settings.n_walkers), stuck)
+    if len(stuck):
+        result.warnings.append(
+            f"{len(stuck)} of {settings.n_walkers} walkers did not mix (mean log-probability more than "
+            f"{info['gap']:.1f} nats below the others, or hardly moving) and were left out: {stuck.tolist()}"
+        )
+    if len(good) < settings.n_walkers // 2:
+        result.warnings.append("most walkers were stuck: the posterior is probably multimodal; treat the result with care")
+    if run.cap_hit:
+        tmax = float(np.nanmax(run.tau))
+        result.warnings.append(
+            f"sampler stopped at the cap of {run.n_steps} steps before the chain was {settings.tau_multiple:g} "
+            f"autocorrelation times long (tau = {tmax:.0f} steps); raise sampler.max_steps for a reliable posterior"
+        )
+    sl = slice(run.burn_in, None, run.thin)
+    theta = np.swapaxes(run.chain[sl][:, good], 0, 1)  # (chains, draws, D)
+    lp = np.swapaxes(run.log_prob[sl][:, good], 0, 1)
+    result.theta, result.lp = theta, lp
+    result.walkers_used, result.walkers_excluded = good, stuck
+    n_chain, n_draw = theta.shape[:2]
+    x_rest = rest.draw(float(np.mean(y)), rng, n_chain * n_draw).reshape(n_chain, n_draw)
+    omega0 = np.exp(theta[..., 0])
+    result.x_rest = x_rest
+    result.force_mean = omega0**2 * (np.mean(y) - x_rest)
+    result.elapsed_s = time.perf_counter() - t_start
+    return result
