@@ -237,3 +237,20 @@ def test_cli_import_is_cheap():
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
                          env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
     assert res.stdout.strip() == "False", res.stderr
+
+
+def test_reference_update_is_careful_and_recorded(tmp_path):
+    # the mast top turns by 12 degrees: its appearance drifts away from the first frame's patch
+    n = 80
+    ang = np.deg2rad(12) * np.arange(n) / (n - 1)
+    video = tmp_path / "turn.avi"
+    tops, _, _ = S.render_mast(video, ang, shape=(400, 240), base=(120, 380), length=300, width=80)
+    fixed = track(video, [tops[0]], patch=41, min_quality=0.9, progress=False)
+    assert (~fixed.ok).sum() > 10 and fixed.reference_updates == []  # off by default: flagged, not followed
+    upd = track(video, [tops[0]], patch=41, min_quality=0.9, update_reference=True, progress=False)
+    assert upd.ok.all()
+    assert 1 <= len(upd.reference_updates) <= 3
+    assert upd.reference_updates[0]["event"] == "reference updated"
+    assert upd.reference_updates[0]["quality_frame_to_frame"] >= 0.95
+    err = np.hypot(upd.x[:, 0] - tops[:, 0], upd.y[:, 0] - tops[:, 1])
+    assert _rms(err) < 0.2  # measured about 0.1 px for a 12-degree turn (translation-only model)
