@@ -254,3 +254,13 @@ def test_reference_update_is_careful_and_recorded(tmp_path):
     assert upd.reference_updates[0]["quality_frame_to_frame"] >= 0.95
     err = np.hypot(upd.x[:, 0] - tops[:, 0], upd.y[:, 0] - tops[:, 1])
     assert _rms(err) < 0.2  # measured about 0.1 px for a 12-degree turn (translation-only model)
+
+
+def test_package_level_track_is_callable(videos):
+    import vida_bayes
+    import vida_bayes.track as mod  # binds the subpackage to vida_bayes.track
+
+    truth = videos["move_truth"]
+    for f in (vida_bayes.track, mod.track):
+        r = f(videos["move"], [truth[0]], patch=41, end=0.3, progress=False)
+        assert len(r.t) == 10 and r.ok.all()
