@@ -25,10 +25,10 @@ _PRIOR_KEYS = {"omega0", "zeta", "gamma", "sigma_noise"}
 _SPECTRUM_KEYS = {"kind", "n_knots", "min_spacing_octaves", "level", "step_sd"}
 _REST_KEYS = {"kind", "prior"}
 _SAMPLER_DEFAULTS = {
-    "n_walkers": 32,
+    "n_walkers": 24,
     "min_steps": 1000,
     "max_steps": 30000,
-    "check_every": 500,
+    "check_every": 250,
     "tau_multiple": 50.0,
     "tau_rtol": 0.05,
     "n_starts": 8,
@@ -41,10 +41,10 @@ _SIM_PSD_KEYS = {"kind", "level", "corner_hz", "slope"}
 class SamplerSettings:
     """How long and how widely emcee runs (``[sampler]`` in a card)."""
 
-    n_walkers: int = 32
+    n_walkers: int = 24
     min_steps: int = 1000
     max_steps: int = 30000
-    check_every: int = 500
+    check_every: int = 250
     tau_multiple: float = 50.0
     tau_rtol: float = 0.05
     n_starts: int = 8

@@ -149,7 +149,7 @@ def read_signal(path, column: str | None = None, fps: float | None = None) -> Si
             f"'{path}': 't' is not increasing (row {i + 3} has t={t[i + 1] if n_rows > 1 else t[0]:g} after {t[i]:g}); "
             "fix the time stamps or pass --fps to rebuild them"
         )
-    dt = float(np.median(dts))
+    dt = float((t[-1] - t[0]) / (n_rows - 1))  # the mean step: robust to rounding in the CSV
     dev = np.abs(dts - dt) / dt
     if np.any(dev > UNEVEN_TOLERANCE):
         i = int(np.argmax(dev))
@@ -194,8 +194,9 @@ def format_table(columns: dict, precision: int = 9) -> str:
     buf = io.StringIO()
     buf.write(",".join(names) + "\n")
     arrays = [np.asarray(columns[k]) for k in names]
+    fmts = ["{:.12g}" if k == "t" else "{:.%dg}" % precision for k in names]
     for row in zip(*arrays):
-        buf.write(",".join(f"{v:.{precision}g}" if isinstance(v, (float, np.floating)) else str(v) for v in row) + "\n")
+        buf.write(",".join(f.format(v) if isinstance(v, (float, np.floating)) else str(v) for f, v in zip(fmts, row)) + "\n")
     return buf.getvalue()
 
 

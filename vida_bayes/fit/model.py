@@ -23,6 +23,16 @@ from .spectrum import interpolation_matrix, knot_frequencies
 BASE_NAMES = ("log_omega0", "log_gamma", "log_sigma_noise")
 
 
+def _fast_logpdf(prior, z):
+    """``prior.logpdf(z)`` without the generic checks (hot path of the sampler)."""
+    if prior.dist in ("loguniform", "uniform"):
+        lo, hi = prior.bounds()
+        out = np.full(z.shape, -np.log(hi - lo))
+        out[(z < lo) | (z > hi)] = -np.inf
+        return out
+    return prior.logpdf(z)
+
+
 class OscillatorModel:
     """Vectorised log-posterior of one tracked signal under a model card.
 
@@ -77,17 +87,19 @@ class OscillatorModel:
 
     # -- prior -----------------------------------------------------------------
     def log_prior(self, theta) -> np.ndarray:
+        """Log prior density of ``theta`` (W, D) in the sampled coordinates."""
         theta = np.atleast_2d(theta)
         pri = self.card.priors
-        lp = pri["omega0"].logpdf(theta[:, 0]) + pri["sigma_noise"].logpdf(theta[:, 2])
-        if self.card.damping == "zeta":
-            lp = lp + pri["zeta"].logpdf(theta[:, 1] - np.log(2.0) - theta[:, 0])
-        else:
-            lp = lp + pri["gamma"].logpdf(theta[:, 1])
-        knots = theta[:, 3 : 3 + self.n_knots]
-        lp = lp + self.card.level_prior.logpdf(knots[:, 0])
-        steps = np.diff(knots, axis=1) / self.step_sd
-        lp = lp - 0.5 * np.sum(steps**2, axis=1) - (self.n_knots - 1) * np.log(self.step_sd * np.sqrt(2 * np.pi))
+        damp = theta[:, 1] - (np.log(2.0) + theta[:, 0]) if self.card.damping == "zeta" else theta[:, 1]
+        lp = (
+            _fast_logpdf(pri["omega0"], theta[:, 0])
+            + _fast_logpdf(pri["sigma_noise"], theta[:, 2])
+            + _fast_logpdf(pri[self.card.damping], damp)
+            + _fast_logpdf(self.card.level_prior, theta[:, 3])
+        )
+        steps = np.diff(theta[:, 3 : 3 + self.n_knots], axis=1)
+        lp -= (0.5 / self.step_sd**2) * np.einsum("ij,ij->i", steps, steps)
+        lp -= (self.n_knots - 1) * np.log(self.step_sd * np.sqrt(2 * np.pi))
         return lp
 
     def sample_prior(self, rng: np.random.Generator, size: int) -> np.ndarray:

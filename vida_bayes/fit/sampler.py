@@ -39,6 +39,8 @@ class SamplerRun:
     cap_hit : bool
     acceptance : ndarray, shape (walkers,)
     tau_history : list of (steps, max tau)
+    n_reset : int
+        Walkers re-seeded from the others during the (discarded) warm-up.
     """
 
     chain: np.ndarray
@@ -51,31 +53,44 @@ class SamplerRun:
     cap_hit: bool
     acceptance: np.ndarray
     tau_history: list = field(default_factory=list)
+    n_reset: int = 0
 
 
-def _scalar(fn):
+def _objective(fn):
+    """``-log_prob`` and its central-difference gradient, from one vectorised call."""
+
     def f(z):
-        v = fn(z[None, :])[0]
-        return -v if np.isfinite(v) else 1e300
+        d = len(z)
+        h = 1e-5 * np.maximum(1.0, np.abs(z))
+        pts = np.empty((2 * d + 1, d))
+        pts[:] = z
+        pts[1 : d + 1][np.arange(d), np.arange(d)] += h
+        pts[d + 1 :][np.arange(d), np.arange(d)] -= h
+        v = fn(pts)
+        if not np.isfinite(v[0]):
+            return 1e300, np.zeros(d)
+        grad = (v[1 : d + 1] - v[d + 1 :]) / (2 * h)
+        grad = np.where(np.isfinite(grad), grad, 0.0)
+        return -v[0], -grad
 
     return f
 
 
-def find_map(log_prob, starts, bounds=None, maxiter: int = 400):
-    """Maximise ``log_prob`` from each start; return ``(best_theta, best_value, all_results)``."""
+def find_map(log_prob, starts, bounds=None, maxiter: int = 500):
+    """Maximise ``log_prob`` from each start; return ``(best_theta, best_value, all_results)``.
+
+    L-BFGS-B with gradients from one vectorised batch of central differences.
+    """
     results = []
-    f = _scalar(log_prob)
+    f = _objective(log_prob)
     for x0 in starts:
         x0 = np.asarray(x0, dtype=float)
         if not np.isfinite(log_prob(x0[None, :])[0]):
             continue
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            res = optimize.minimize(f, x0, method="L-BFGS-B", bounds=bounds, options={"maxiter": maxiter})
-            # a derivative-free polish: L-BFGS-B with numerical gradients can stop early on ridges
-            res2 = optimize.minimize(f, res.x, method="Powell", options={"maxiter": 2000, "xtol": 1e-4, "ftol": 1e-8})
-        x = res2.x if res2.fun <= res.fun else res.x
-        results.append((float(-min(res.fun, res2.fun)), x))
+            res = optimize.minimize(f, x0, jac=True, method="L-BFGS-B", bounds=bounds, options={"maxiter": maxiter})
+        results.append((float(-res.fun), res.x))
     if not results:
         raise RuntimeError("no finite starting point for the optimiser")
     results.sort(key=lambda r: -r[0])
@@ -131,7 +146,9 @@ def initial_ball(log_prob, center, cov, n_walkers: int, rng: np.random.Generator
     return np.array(out[:n_walkers])
 
 
-def run_emcee(log_prob, p0, settings, seed: int, progress: bool = True, label: str = "vida fit") -> SamplerRun:
+def run_emcee(
+    log_prob, p0, settings, seed: int, progress: bool = True, label: str = "vida fit", rhat_target: float = 1.01
+) -> SamplerRun:
     """Sample until the autocorrelation time is stable and the chain ≥ ``tau_multiple`` τ, or the cap.
 
     Parameters
@@ -144,6 +161,10 @@ def run_emcee(log_prob, p0, settings, seed: int, progress: bool = True, label: s
         ``min_steps``, ``max_steps``, ``check_every``, ``tau_multiple``, ``tau_rtol``.
     seed : int
         Seed for emcee's random state (reproducible runs).
+    rhat_target : float
+        Also require the rank-normalised split R-hat (ArviZ, walkers as chains)
+        of the first three coordinates (``omega0``, ``gamma``, ``sigma_noise``)
+        to be at most this.
     """
     import emcee
 
@@ -151,6 +172,22 @@ def run_emcee(log_prob, p0, settings, seed: int, progress: bool = True, label: s
     moves = [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]
     sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, moves=moves, vectorize=True)
     state = emcee.State(p0, random_state=np.random.RandomState(seed % (2**32)).get_state())
+    # warm-up, discarded: walkers that start in a poorly identified corner (e.g. a high-frequency
+    # force knot standing in for tracking noise) can stay stranded; re-seed them from the others
+    n_reset = 0
+    for _ in range(2):
+        state = sampler.run_mcmc(state, settings.check_every, progress=False)
+        warm = sampler.get_log_prob(discard=settings.check_every // 2)
+        moved = np.any(np.diff(sampler.get_chain(discard=settings.check_every // 2), axis=0) != 0, axis=2).mean(axis=0)
+        stuck, _ = find_stuck_walkers(warm, moved)
+        if len(stuck):
+            good = np.setdiff1d(np.arange(n_walkers), stuck)
+            donors = np.random.RandomState(seed % (2**32) + 1).choice(good, size=len(stuck))
+            coords = state.coords.copy()
+            coords[stuck] = coords[donors] + 1e-6 * np.random.RandomState(seed % (2**32) + 2).standard_normal((len(stuck), ndim))
+            state = emcee.State(coords, random_state=state.random_state)
+            n_reset += len(stuck)
+        sampler.reset()
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -177,8 +214,17 @@ def run_emcee(log_prob, p0, settings, seed: int, progress: bool = True, label: s
                 bar.set_postfix(tau=f"{tmax:.0f}", need=f"{settings.tau_multiple * tmax:.0f}")
             stable = tau_prev is not None and np.all(np.abs(tau - tau_prev) <= settings.tau_rtol * tau)
             if n >= settings.min_steps and np.isfinite(tmax) and n >= settings.tau_multiple * tmax and stable:
-                converged = True
-                break
+                burn = int(min(max(3 * tmax, n // 10), n // 2))
+                post = sampler.get_chain(discard=burn)
+                moved = np.any(np.diff(post, axis=0) != 0, axis=2).mean(axis=0)
+                stuck, _ = find_stuck_walkers(sampler.get_log_prob(discard=burn), moved)
+                keep = np.setdiff1d(np.arange(n_walkers), stuck)
+                rhat = _max_rhat(post[:, keep, :3])
+                if bar is not None:
+                    bar.set_postfix(tau=f"{tmax:.0f}", rhat=f"{rhat:.3f}")
+                if rhat <= rhat_target:
+                    converged = True
+                    break
             tau_prev = tau
     finally:
         if bar is not None:
@@ -202,7 +248,18 @@ def run_emcee(log_prob, p0, settings, seed: int, progress: bool = True, label: s
         cap_hit=not converged,
         acceptance=acceptance,
         tau_history=history,
+        n_reset=n_reset,
     )
+
+
+def _max_rhat(chain) -> float:
+    """Largest ArviZ R-hat over coordinates, walkers as chains; ``chain`` is (steps, walkers, d)."""
+    import arviz as az
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        vals = [float(az.rhat(np.swapaxes(chain[:, :, i], 0, 1))) for i in range(chain.shape[2])]
+    return max(vals) if vals else np.inf
 
 
 def _autocorr_time(chain) -> np.ndarray:

@@ -173,3 +173,8 @@ def __getattr__(name):
 
         return simulate
     raise AttributeError(name)
+
+
+from .._callable import make_callable  # noqa: E402
+
+make_callable(__name__, "simulate")

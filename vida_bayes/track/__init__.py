@@ -573,16 +573,6 @@ def _finish(st, info, trackers, rows_pos, rows_q, rows_ok, frames, msecs, n_read
     return res
 
 
-class _CallableModule(type(sys)):
-    """Let ``vida_bayes.track(...)`` work even after the subpackage is imported.
+from .._callable import make_callable  # noqa: E402
 
-    ``vida_bayes`` exports the function ``track`` lazily, but importing the
-    subpackage ``vida_bayes.track`` binds the *module* to that attribute;
-    calling the module forwards to :func:`track`.
-    """
-
-    def __call__(self, *args, **kwargs):
-        return track(*args, **kwargs)
-
-
-sys.modules[__name__].__class__ = _CallableModule
+make_callable(__name__, "track")

@@ -1,0 +1,18 @@
+"""Steps 2(a)–(b): the oscillator's parameters and the force behind the motion.
+
+* :mod:`.paper` — the paper's deterministic estimator (the baseline).
+* :mod:`.likelihood`, :mod:`.spectrum`, :mod:`.model` — the Whittle posterior.
+* :mod:`.sampler` — the mode, emcee, convergence and stuck-walker checks.
+* :mod:`.force` — exact posterior draws of the force (Wiener conditional).
+* :mod:`.results`, :mod:`.api` — the fit folder and ``vida fit``.
+"""
+from .api import fit
+from .force import force_draws
+from .paper import paper_estimate
+from .run import FitResult, fit_signal
+
+__all__ = ["fit", "fit_signal", "force_draws", "paper_estimate", "FitResult"]
+
+from .._callable import make_callable  # noqa: E402
+
+make_callable(__name__, "fit")

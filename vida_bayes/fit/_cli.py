@@ -1,0 +1,78 @@
+"""``vida fit``: the argument parser and its runner."""
+from __future__ import annotations
+
+import sys
+
+from .._errors import VidaInputError
+
+
+def _pair(text: str):
+    try:
+        lo, hi = (float(v) for v in text.split(","))
+    except ValueError:
+        raise VidaInputError(f"--f0-range: expected LOW,HIGH in Hz, got {text!r}") from None
+    return lo, hi
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "fit",
+        help="fit the oscillator and the force behind a tracked signal",
+        description="Fit a tracked signal: the paper's estimator (--method paper) or the Bayesian "
+        "posterior of omega0, gamma, sigma_noise and the force spectrum (default), with posterior "
+        "draws of the force u(t). Writes posterior.nc, summary.json, force_draws.nc and the paper's "
+        "spectrum/force tables under --out.",
+    )
+    p.add_argument("tracks", help="tracks CSV (columns t, x0, y0, ok0, ...; see the README)")
+    p.add_argument("--out", required=True, help="fit folder to write")
+    p.add_argument("--signal", help="column to fit (default: angle if present, else x0)")
+    p.add_argument("--model", default="generic_oscillator", help="model card: a name in models/ or a TOML path")
+    p.add_argument("--method", default="bayes", choices=["bayes", "paper"], help="estimator (default: bayes)")
+    p.add_argument("--fps", type=float, help="override the time stamps with this frame rate (1/s)")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, same result")
+    p.add_argument("--force-draws", type=int, default=200, help="posterior draws of u(t) to write (default 200)")
+    p.add_argument("--rest", help="rest position X or X,SD in signal units (default: the card's rule)")
+    p.add_argument("--f0-range", help="LOW,HIGH in Hz: replace the card's prior on f0 by log-uniform over it")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..cards import load_card
+    from .api import fit
+
+    card = load_card(args.model)  # card errors before any work
+    f0_range = _pair(args.f0_range) if args.f0_range else None
+    result, summary = fit(
+        args.tracks,
+        out=args.out,
+        card=card,
+        signal=args.signal,
+        method=args.method,
+        fps=args.fps,
+        seed=args.seed,
+        force_draws=args.force_draws if args.method == "bayes" else 0,
+        rest=args.rest,
+        f0_range=f0_range,
+        progress=not args.no_progress and sys.stderr.isatty(),
+        command=args._argv,
+    )
+    print(format_summary(summary))
+    print(f"wrote {args.out}/summary.json")
+    return 0
+
+
+def format_summary(summary: dict) -> str:
+    """A short table of the main parameters for the terminal."""
+    lines = [f"vida fit ({summary['method']}, card {summary['model']['card']}):"]
+    paper = summary["paper"]
+    lines.append(f"  {'quantity':<12} {'q05':>11} {'q50':>11} {'q95':>11} {'r_hat':>6} {'ess':>6} {'paper':>11}")
+    for name in ("f0", "omega0", "gamma", "zeta", "sigma_noise"):
+        s = summary["parameters"][name]
+        fmt = lambda v: f"{v:11.5g}" if v is not None else f"{'-':>11}"
+        rh = f"{s['r_hat']:6.3f}" if s.get("r_hat") is not None else f"{'-':>6}"
+        es = f"{s['ess_bulk']:6.0f}" if s.get("ess_bulk") is not None else f"{'-':>6}"
+        lines.append(f"  {name:<12} {fmt(s['q05'])} {fmt(s['q50'])} {fmt(s['q95'])} {rh} {es} {fmt(paper.get(name))}")
+    for w in summary.get("warnings", []):
+        lines.append(f"  warning: {w}")
+    return "\n".join(lines)
