@@ -83,7 +83,7 @@ def load_fit(fit_dir) -> FitFolder:
             idata = az.from_netcdf(str(pfile))
         except Exception as exc:  # corrupt or not NetCDF
             raise VidaInputError(f"'{pfile}' cannot be read as ArviZ InferenceData ({exc.__class__.__name__})") from None
-        attrs = idata.posterior.attrs
+        attrs = dict(getattr(idata, "attrs", {}) or {})
         if "vida_bayes_format_version" not in attrs:
             raise VidaInputError(f"'{pfile}' was not written by vida_bayes (no format version attribute)")
         if int(attrs["vida_bayes_format_version"]) > FORMAT_VERSION:
