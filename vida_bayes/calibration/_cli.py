@@ -1,0 +1,54 @@
+"""``vida calibrate``: argument parser and runner."""
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "calibrate",
+        help="simulation-based calibration of a model card (SBC ranks and interval coverage)",
+        description="Draw parameters from the card's prior, simulate in the time domain, fit each simulation as "
+        "`vida fit` does, and report the ranks of the truths among posterior draws (uniformity tests, "
+        "ECDF plots) and the coverage of central 50/80/90/95 %% intervals. Each finished simulation is "
+        "saved under OUT/sims/; rerunning with the same --out continues the run.",
+    )
+    p.add_argument("--model", required=True, help="model card: a name in models/ or a TOML path")
+    p.add_argument("--sims", type=int, required=True, help="number of simulations in the run (>= 1)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--jobs", type=int, default=None, help="local worker processes (default: the cores available)")
+    g.add_argument("--dask", metavar="ADDRESS", default=None, help="run on an existing Dask cluster, e.g. tcp://HOST:8786")
+    p.add_argument("--seed", type=int, default=0, help="run seed; simulation i uses SeedSequence([seed, i]) (default 0)")
+    p.add_argument("--duration", type=float, default=60.0, help="simulated record length in seconds (default 60)")
+    p.add_argument("--fps", type=float, default=30.0, help="simulated frame rate (default 30)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--out", required=True, help="run folder (created; reused to continue a run)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from .._errors import VidaInputError
+    from ._runner import run_calibration
+
+    if args.sims < 1:
+        raise VidaInputError(f"--sims must be >= 1, got {args.sims}")
+    s = run_calibration(
+        args.model,
+        args.sims,
+        args.out,
+        seed=args.seed,
+        duration=args.duration,
+        fps=args.fps,
+        jobs=args.jobs,
+        dask=args.dask,
+        progress=not args.no_progress,
+        command=args._argv,
+    )
+    worst = min(s["parameters"].items(), key=lambda kv: (kv[1]["uniformity_p"] if kv[1]["uniformity_p"] is not None else 1.0))
+    print(
+        f"{s['n_simulations']} simulations ({s['n_failed']} failed, {s['n_new']} new in {s['wall_time_s']:.0f} s); "
+        f"lowest uniformity p = {worst[1]['uniformity_p']:.3g} ({worst[0]}); "
+        f"90 % coverage of gamma = {s['parameters']['gamma']['coverage']['0.9']:.3f}"
+        if worst[1]["uniformity_p"] is not None
+        else f"{s['n_simulations']} simulations, all failed"
+    )
+    print(f"wrote {args.out}/index.html and {args.out}/summary.json")
+    return 0

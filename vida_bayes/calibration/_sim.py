@@ -1,0 +1,185 @@
+"""One simulation of simulation-based calibration (Talts et al. 2018), as a pure function.
+
+For simulation ``i`` of a run with seed ``S``, every random choice comes from
+``numpy.random.SeedSequence([S, i])`` (spawned into: the prior draw and the
+simulator, the fit, the choice of rank draws), so the record does not depend
+on which process or machine ran it, nor on how many ran beside it.
+
+Steps: draw the sampled parameters from the card's prior
+(:func:`~vida_bayes.simulate._card.truth_from_prior`), simulate with the
+time-domain simulator (not the likelihood run backwards), fit with
+:func:`~vida_bayes.fit.run.fit_signal` exactly as ``vida fit`` does, thin the
+posterior to roughly independent draws (every ``ceil(tau_max / thin)``-th
+stored draw per chain), and record for each parameter the rank of the truth
+among ``L`` of those draws and whether each central interval covers it.
+"""
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+import traceback
+
+import numpy as np
+
+#: Number of posterior draws the truth is ranked among (ranks are 0..L).
+N_RANK_DRAWS = 99
+#: Central interval probabilities checked for coverage.
+LEVELS = (0.5, 0.8, 0.9, 0.95)
+#: Derived and sampled quantities reported besides the knots.
+SCALARS = ("omega0", "gamma", "zeta", "f0", "sigma_noise")
+
+
+def parameter_names(n_knots: int) -> list[str]:
+    """Names of the calibrated quantities: the scalars, then ``log_psd_0 .. log_psd_{K-1}``."""
+    return list(SCALARS) + [f"log_psd_{k}" for k in range(n_knots)]
+
+
+def _flatten(p: dict, n_knots: int) -> dict:
+    """``{name: array}`` from :meth:`OscillatorModel.unpack` output (knots split out)."""
+    out = {k: np.asarray(p[k], float) for k in SCALARS}
+    for k in range(n_knots):
+        out[f"log_psd_{k}"] = np.asarray(p["log_psd_knots"][..., k], float)
+    return out
+
+
+@contextlib.contextmanager
+def _miscalibrated_model(factor: float):
+    """Test hook: make ``fit_signal`` use a likelihood whose noise variance is ``factor`` × the true one.
+
+    Only for proving that calibration detects a broken model (the tests);
+    patches the model class :func:`vida_bayes.fit.run.fit_signal` builds, in
+    this process, for the duration of the block.
+    """
+    if factor == 1.0:
+        yield
+        return
+    from ..fit import run as fit_run
+    from ..fit.model import OscillatorModel
+
+    scale = math.sqrt(factor)
+
+    class _Miscalibrated(OscillatorModel):
+        def log_likelihood(self, theta):
+            theta = np.atleast_2d(theta)
+            return self.kernel.loglike(
+                np.exp(theta[:, 0]), np.exp(theta[:, 1]), scale * np.exp(theta[:, 2]), theta[:, 3 : 3 + self.n_knots]
+            )
+
+    original = fit_run.OscillatorModel
+    fit_run.OscillatorModel = _Miscalibrated
+    try:
+        yield
+    finally:
+        fit_run.OscillatorModel = original
+
+
+def simulation_seeds(seed: int, index: int):
+    """``(simulator rng, fit seed, rank rng)`` for simulation ``index`` of a run seeded ``seed``."""
+    sim_ss, fit_ss, rank_ss = np.random.SeedSequence([int(seed), int(index)]).spawn(3)
+    return np.random.default_rng(sim_ss), int(fit_ss.generate_state(1)[0] % (2**31)), np.random.default_rng(rank_ss)
+
+
+def ranks_and_coverage(draws: dict, truth: dict, rng: np.random.Generator, n_rank: int = N_RANK_DRAWS) -> dict:
+    """Rank, randomised PIT and interval coverage of each truth among posterior draws.
+
+    Parameters
+    ----------
+    draws : dict of name -> ndarray, shape (S,)
+        Roughly independent posterior draws.
+    truth : dict of name -> float
+    rng : Generator
+        Chooses the ``L = min(n_rank, S)`` rank draws and the PIT jitter.
+
+    Returns
+    -------
+    dict with ``n_rank_draws`` (L) and, per name, ``rank`` (number of the
+    L draws below the truth, 0..L), ``pit`` (``(rank + V) / (L + 1)``,
+    ``V ~ U(0, 1)``: exactly uniform on (0, 1) for a calibrated posterior),
+    ``covered`` (level -> bool, equal-tailed central intervals from all S
+    draws) and the posterior ``q05, q50, q95``.
+    """
+    names = list(truth)
+    s = len(draws[names[0]])
+    n = min(n_rank, s)
+    pick = rng.choice(s, size=n, replace=False)
+    jitter = rng.random(len(names))
+    out = {"n_rank_draws": int(n), "n_independent_draws": int(s), "parameters": {}}
+    for j, name in enumerate(names):
+        d = np.asarray(draws[name], float)
+        t = float(truth[name])
+        rank = int(np.sum(d[pick] < t))
+        q = np.quantile(d, [0.05, 0.5, 0.95])
+        cov = {}
+        for level in LEVELS:
+            lo, hi = np.quantile(d, [(1 - level) / 2, (1 + level) / 2])
+            cov[str(level)] = bool(lo <= t <= hi)
+        out["parameters"][name] = {
+            "truth": t,
+            "rank": rank,
+            "pit": (rank + float(jitter[j])) / (n + 1),
+            "covered": cov,
+            "q05": float(q[0]),
+            "q50": float(q[1]),
+            "q95": float(q[2]),
+        }
+    return out
+
+
+def run_simulation(card, index: int, seed: int, duration: float, fps: float, miscalibrate: float = 1.0) -> dict:
+    """Simulate, fit and rank one simulation; never raises (a crash becomes a ``failed`` record).
+
+    Parameters
+    ----------
+    card : Card
+    index : int
+        Simulation number within the run (0-based).
+    seed : int
+        The run's seed; the simulation's randomness is ``SeedSequence([seed, index])``.
+    duration, fps : float
+        Record length (s) and frame rate (1/s): ``N = round(duration * fps)``.
+    miscalibrate : float
+        Test hook (see :func:`_miscalibrated_model`); 1.0 for a real calibration.
+
+    Returns
+    -------
+    dict
+        A JSON-ready record (``status`` = ``ok`` or ``failed``).
+    """
+    t0 = time.perf_counter()
+    rec = {"index": int(index), "seed": [int(seed), int(index)], "status": "ok"}
+    try:
+        from ..fit.run import fit_signal
+        from ..simulate import simulate_oscillator
+        from ..simulate._card import truth_from_prior
+
+        sim_rng, fit_seed, rank_rng = simulation_seeds(seed, index)
+        rec["fit_seed"] = fit_seed
+        kwargs, theta_true = truth_from_prior(card, duration, fps, sim_rng)
+        sim = simulate_oscillator(duration=duration, fps=fps, rng=sim_rng, **kwargs)
+        with _miscalibrated_model(miscalibrate):
+            fit = fit_signal(sim.y, 1.0 / fps, card, method="bayes", seed=fit_seed, progress=False)
+        run = fit.run
+        tau_max = float(np.nanmax(run.tau)) if np.all(np.isfinite(run.tau)) else float(run.n_steps) / 10
+        step = max(1, int(math.ceil(tau_max / run.thin)))
+        theta = fit.theta[:, ::step]  # (chains, draws, D), roughly independent
+        flat = theta.reshape(-1, theta.shape[-1])
+        model = fit.model
+        draws = _flatten(model.unpack(flat), model.n_knots)
+        truth = {k: float(v) for k, v in _flatten(model.unpack(theta_true), model.n_knots).items()}
+        rec.update(ranks_and_coverage(draws, truth, rank_rng))
+        rec["sampler"] = {
+            "n_steps": int(run.n_steps),
+            "tau_max": tau_max,
+            "thin_stored": int(run.thin),
+            "thin_extra": step,
+            "cap_hit": bool(run.cap_hit),
+            "walkers_excluded": int(len(fit.walkers_excluded)),
+            "mean_acceptance": float(np.mean(run.acceptance)),
+        }
+        rec["warnings"] = list(fit.warnings)
+    except Exception:  # recorded, not fatal: the record carries the traceback
+        rec["status"] = "failed"
+        rec["error"] = traceback.format_exc()
+    rec["elapsed_s"] = time.perf_counter() - t0
+    return rec
