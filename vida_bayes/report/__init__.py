@@ -1,0 +1,13 @@
+"""``vida report``: an offline HTML report of a fit folder.
+
+:func:`make_report` writes ``index.html``, the figures (PNG, and SVG for the
+line plots) under ``figures/`` and a copy of ``summary.json``.  Sections
+follow the paper's §3 figures (Fig. 3–6) with posterior bands; phenomenon
+modules add a section through :func:`vida_bayes.report.sections.register_phenomenon`.
+matplotlib and ArviZ are imported only when a report is made.
+"""
+from __future__ import annotations
+
+from ._build import make_report
+
+__all__ = ["make_report"]

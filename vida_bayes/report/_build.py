@@ -1,0 +1,74 @@
+"""``make_report``: a fit folder in, ``index.html`` plus figures out."""
+from __future__ import annotations
+
+import shutil
+import time
+from pathlib import Path
+
+from .._errors import VidaInputError
+
+#: Folder (inside the output) the figures go to.
+FIG_DIR = "figures"
+
+
+def make_report(fit_dir, out, command=None) -> Path:
+    """Write the report of the fit folder ``fit_dir`` into the folder ``out``.
+
+    The whole folder is staged and moved into place only when complete, so a
+    bad input writes nothing.
+
+    Returns
+    -------
+    Path
+        ``out/index.html``.
+
+    Raises
+    ------
+    VidaInputError
+        Not a fit folder, another tool's or a newer format, or the tracks file
+        the fit read is gone.
+    """
+    from .. import __version__
+    from .._io import staged_output_dir
+    from . import sections as SEC
+    from ._context import load_context
+
+    out = Path(out)
+    fit_dir = Path(fit_dir)
+    if out.resolve() == fit_dir.resolve():
+        raise VidaInputError("--out must not be the fit folder itself; give a new folder for the report")
+    t0 = time.perf_counter()
+    with staged_output_dir(out) as stage:
+        ctx = load_context(fit_dir, stage / FIG_DIR)
+        sections = [s for s in (b(ctx) for b in SEC.BUILDERS) if s is not None]
+        warnings = list(ctx.summary.get("warnings") or []) + SEC.diagnostic_problems(ctx) + ctx.warnings
+        shutil.copyfile(fit_dir / "summary.json", stage / "summary.json")
+        html = _render(ctx, sections, warnings, __version__, command, time.perf_counter() - t0)
+        (stage / "index.html").write_text(html, encoding="utf-8")
+    return out / "index.html"
+
+
+def _render(ctx, sections, warnings, version, command, elapsed) -> str:
+    import datetime as dt
+
+    import jinja2
+
+    env = jinja2.Environment(
+        loader=jinja2.PackageLoader("vida_bayes.report", "templates"),
+        autoescape=jinja2.select_autoescape(["html", "j2"]),
+        trim_blocks=True,
+        lstrip_blocks=True,
+    )
+    template = env.get_template("index.html.j2")
+    s = ctx.summary
+    return template.render(
+        summary=s,
+        method=ctx.method,
+        sections=sections,
+        warnings=warnings,
+        version=version,
+        command=" ".join(command) if command else None,
+        date=dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+        elapsed=f"{elapsed:.1f}",
+        fit_path=str(ctx.fit.path),
+    )
