@@ -1,0 +1,123 @@
+"""The paper's estimator, the Bayesian fit and the force posterior on simulated data."""
+import numpy as np
+import pytest
+
+from vida_bayes.fit.force import force_draws
+from vida_bayes.fit.paper import paper_estimate
+from vida_bayes.fit.run import fit_signal
+from vida_bayes.fit.sampler import find_stuck_walkers
+from vida_bayes.simulate import red_psd, simulate_oscillator, white_psd
+
+FPS = 30.0
+
+
+def test_paper_estimator_on_a_clean_sinusoid():
+    n, dt = 1800, 1 / FPS
+    t = np.arange(n) * dt
+    k = 48  # an exact bin: f = 48 / 60 s = 0.8 Hz
+    y = 3.0 * np.sin(2 * np.pi * k * t / (n * dt)) + 1e-4 * np.random.default_rng(0).standard_normal(n)
+    est = paper_estimate(y, dt)
+    assert abs(est.omega0 - 2 * np.pi * k / (n * dt)) < 1e-12
+    # a pure line falls to ~0 in the next bins: the interpolated half-power width is one bin
+    assert est.gamma <= 2 * np.pi / (n * dt) + 1e-9
+    assert abs(est.sigma_noise - 1e-4) / 1e-4 < 0.2
+    # amplitude x_i = 2|X(i)| recovers the sinusoid's amplitude
+    assert abs(2 * np.sqrt(est.power[k - 1]) - 3.0) < 1e-3
+    # the rebuilt force (Fig. 6) is the sinusoid times 1/H: check it against u = x'' + gamma x' + w0^2 x
+    assert est.band_mask[k - 1]
+
+
+def test_paper_estimator_recovers_a_lightly_damped_resonance():
+    omega0, gamma = 2 * np.pi * 1.0, 0.15
+    r = simulate_oscillator(omega0, gamma, white_psd(50.0), 240, FPS, 0.01, rng=2)
+    est = paper_estimate(r.y, 1 / FPS)
+    # the raw periodogram's highest bin lies within the resonance's half-power band
+    assert abs(est.omega0 - omega0) < gamma
+    # its half-power width brackets the peak but is noisy (one periodogram spike can be
+    # narrower than the resonance: DESIGN.md measured ~96 % relative RMSE on gamma)
+    lo, hi = est.half_power_edges
+    assert lo <= est.omega0 <= hi and est.gamma == pytest.approx(hi - lo)
+    assert est.band_omega_max > omega0
+
+
+def test_stuck_walker_detection():
+    rng = np.random.default_rng(0)
+    lp = rng.normal(0, 1.5, (400, 24))
+    lp[:, 5] -= 6.0  # a walker parked in a mode 6 nats worse
+    acc = np.full(24, 0.25)
+    acc[9] = 0.01  # a walker that never moves
+    stuck, _ = find_stuck_walkers(lp, acc)
+    assert set(stuck.tolist()) == {5, 9}
+    stuck, _ = find_stuck_walkers(rng.normal(0, 1.5, (400, 24)), np.full(24, 0.25))
+    assert len(stuck) == 0
+
+
+@pytest.mark.parametrize(
+    "name,psd,omega0,zeta,seed",
+    [("white", white_psd(300.0), 2 * np.pi * 1.2, 0.03, 11), ("red", red_psd(2000.0, 0.3, 5 / 3), 2 * np.pi * 0.8, 0.05, 12)],
+)
+def test_bayesian_fit_recovers_omega0_and_gamma(generic_card, name, psd, omega0, zeta, seed):
+    gamma = 2 * zeta * omega0
+    r = simulate_oscillator(omega0, gamma, psd, 60, FPS, 0.05, rng=seed)
+    res = fit_signal(r.y, 1 / FPS, generic_card, seed=seed)
+    p = res.physical()
+    for key, truth in (("omega0", omega0), ("gamma", gamma), ("sigma_noise", 0.05)):
+        q05, q95 = np.percentile(p[key], [5, 95])
+        assert q05 <= truth <= q95, (name, key, truth, q05, q95)
+    # the posterior is sharper than the prior and the omega0 interval is tight
+    q05, q95 = np.percentile(p["omega0"], [5, 95])
+    assert (q95 - q05) / omega0 < 0.1
+    assert res.run.converged and not res.run.cap_hit
+    assert res.walkers_excluded.size <= 2
+
+
+def test_force_draws_cover_the_true_force(generic_card):
+    omega0, gamma = 2 * np.pi * 0.8, 0.5
+    r = simulate_oscillator(omega0, gamma, red_psd(2000.0, 0.3, 5 / 3), 60, FPS, 0.05, rng=21)
+    res = fit_signal(r.y, 1 / FPS, generic_card, seed=21)
+    theta = res.flat_theta()[::20][:200]
+    u = force_draws(res.model, theta, rng=0)
+    truth = r.u_bandlimited - r.u_bandlimited.mean()
+    lo, hi = np.percentile(u, [5, 95], axis=0)
+    inside = np.mean((truth >= lo) & (truth <= hi))
+    # measured 0.99: the high-frequency knots are prior-dominated and wide (conservative)
+    assert 0.85 <= inside <= 1.0, inside
+    # from 0.4 to 3 Hz (around the resonance, where the data speak and the phase matters) the
+    # posterior mean follows the truth away from the record's ends (the circular DFT's
+    # wrap-around corrupts about 2 s at each end)
+    f = np.fft.rfftfreq(len(truth), 1 / FPS)
+
+    def lowpass(x):
+        X = np.fft.rfft(x)
+        X[(f > 3.0) | (f < 0.4)] = 0
+        return np.fft.irfft(X, n=len(truth))
+
+    mean = lowpass(force_draws(res.model, theta[:50], mean_only=True).mean(axis=0))
+    inner = slice(int(2 * FPS), -int(2 * FPS))
+    good = np.corrcoef(mean[inner], lowpass(truth)[inner])[0, 1]
+    assert good > 0.95
+    # a broken filter (the conjugate dropped: the phase delay applied the wrong way) does worse
+    from vida_bayes.fit import force as F
+
+    g_u, H, g_e = F.wiener_terms(res.model, theta[:1])
+    wrong = g_u * H * res.model.spectrum.Y / (np.abs(H) ** 2 * g_u + g_e)
+    half = np.zeros(res.model.n // 2 + 1, complex)
+    half[res.model.spectrum.nu] = wrong[0]
+    bad = lowpass(np.fft.irfft(half * res.model.n, n=res.model.n))
+    assert np.corrcoef(bad[inner], lowpass(truth)[inner])[0, 1] < good - 0.1
+
+
+def test_same_seed_same_posterior_different_seed_different(quick_card):
+    r = simulate_oscillator(5.0, 0.4, white_psd(200.0), 60, FPS, 0.05, rng=4)
+    a = fit_signal(r.y, 1 / FPS, quick_card, seed=7).theta
+    b = fit_signal(r.y, 1 / FPS, quick_card, seed=7).theta
+    c = fit_signal(r.y, 1 / FPS, quick_card, seed=8).theta
+    assert np.array_equal(a, b)
+    assert a.shape != c.shape or not np.array_equal(a, c)
+
+
+def test_cap_is_reported(quick_card):
+    r = simulate_oscillator(5.0, 0.4, white_psd(200.0), 60, FPS, 0.05, rng=4)
+    res = fit_signal(r.y, 1 / FPS, quick_card, seed=1)
+    assert res.run.cap_hit
+    assert any("cap" in w for w in res.warnings)

@@ -1,0 +1,94 @@
+"""The Whittle likelihood against the time-domain simulator (not circular) and its own reference."""
+import numpy as np
+import pytest
+
+from vida_bayes.fit.likelihood import model_spectrum, tapered_power, whittle_loglike
+from vida_bayes.fit.model import OscillatorModel
+from vida_bayes.fit.spectrum import interpolation_matrix, knot_frequencies
+from vida_bayes.oscillator import transfer_power
+from vida_bayes.simulate import red_psd, simulate_oscillator, white_psd
+
+FPS, N = 30.0, 1800
+
+
+def _averaged_ratio(psd, sigma, n_sims=120, taper=True):
+    omega0, gamma = 5.0, 0.4
+    acc = 0.0
+    for s in range(n_sims):
+        r = simulate_oscillator(omega0, gamma, psd, N / FPS, FPS, sigma, rng=1000 + s)
+        acc = acc + (tapered_power(r.y) if taper else tapered_power(r.y, fraction=0.0)) / n_sims
+    nu = np.arange(1, N // 2)
+    omega = 2 * np.pi * nu * FPS / N
+    log_psd = np.log(psd(omega / (2 * np.pi)))[None, :]
+    lam, _ = model_spectrum(omega, omega0, gamma, sigma, log_psd, np.log(psd(FPS / 2)), 1 / FPS, N)
+    return acc / lam[0]
+
+
+@pytest.mark.parametrize("psd,sigma", [(white_psd(100.0), 0.02), (red_psd(2000.0, 0.3, 5 / 3), 0.01)])
+def test_expected_periodogram_matches_simulations(psd, sigma):
+    ratio = _averaged_ratio(psd, sigma)
+    # 120 exponential draws per bin: the mean over >= 100 bins has sd ~1 %; allow 5 %
+    for lo, hi in [(0, 100), (100, 300), (300, 600), (600, N // 2 - 1)]:
+        assert abs(ratio[lo:hi].mean() - 1) < 0.05, (lo, hi, ratio[lo:hi].mean())
+    peak = slice(40, 56)  # around omega0 = 5 rad/s (bin 47.7)
+    assert abs(ratio[peak].mean() - 1) < 0.1
+
+
+def test_untapered_periodogram_leaks_and_would_fail():
+    # the reason for the taper: without it, leakage of a red spectrum swamps the high bins
+    ratio = _averaged_ratio(red_psd(2000.0, 0.3, 5 / 3), 0.01, n_sims=30, taper=False)
+    assert ratio[600:].mean() > 1.5
+
+
+def test_periodogram_bins_are_exponential_and_uncorrelated():
+    psd = red_psd(2000.0, 0.3, 5 / 3)
+    ps = np.array([tapered_power(simulate_oscillator(5.0, 0.4, psd, N / FPS, FPS, 0.02, rng=s).y) for s in range(100)])
+    nu = np.arange(1, N // 2)
+    omega = 2 * np.pi * nu * FPS / N
+    lam, _ = model_spectrum(omega, 5.0, 0.4, 0.02, np.log(psd(omega / 2 / np.pi))[None], np.log(psd(15.0)), 1 / FPS, N)
+    z = ps / lam
+    assert abs(np.mean(z**2) - 2.0) < 0.1  # E[Exp(1)^2] = 2
+    corr = np.mean([np.corrcoef(z[:, i], z[:, i + 1])[0, 1] for i in range(60, 800)])
+    assert abs(corr) < 0.03
+
+
+def test_vectorised_kernel_equals_reference_and_scalar_loop(generic_card):
+    r = simulate_oscillator(5.0, 0.4, red_psd(2000.0, 0.3, 5 / 3), 60, FPS, 0.05, rng=3)
+    model = OscillatorModel(r.y, 1 / FPS, generic_card)
+    theta = model.sample_prior(np.random.default_rng(0), 64)
+    fast = model.log_likelihood(theta)
+    ref = model.log_likelihood_reference(theta)
+    loop = np.array([model.log_likelihood(th[None])[0] for th in theta])
+    assert np.allclose(fast, ref, rtol=1e-10, atol=1e-6)
+    assert np.allclose(fast, loop, rtol=1e-12, atol=1e-8)
+
+
+def test_log_prob_maps_non_finite_to_minus_inf(generic_card):
+    r = simulate_oscillator(5.0, 0.4, white_psd(100.0), 60, FPS, 0.05, rng=3)
+    model = OscillatorModel(r.y, 1 / FPS, generic_card)
+    theta = model.sample_prior(np.random.default_rng(1), 4)
+    theta[0, 0] = np.nan
+    theta[1, 0] = np.log(1e6)  # outside the prior on omega0
+    theta[2, 3:] = 800.0  # exp overflows
+    out = model(theta)
+    assert out[0] == -np.inf and out[1] == -np.inf and out[2] == -np.inf
+    assert np.isfinite(out[3])
+    assert not np.any(np.isnan(out)) and not np.any(out == np.inf)
+
+
+def test_whittle_loglike_formula():
+    p = np.array([1.0, 2.0, 0.5])
+    lam = np.array([[1.0, 1.0, 1.0], [2.0, 2.0, 0.5]])
+    ll = whittle_loglike(p, lam)
+    assert np.allclose(ll, [-(0 + 1 + 0 + 2 + 0 + 0.5), -(np.log(2) * 2 + np.log(0.5) + 0.5 + 1 + 1)])
+
+
+def test_knots_refuse_spacing_finer_than_the_identifiability_rule():
+    from vida_bayes._errors import VidaInputError
+
+    with pytest.raises(VidaInputError, match="octaves apart"):
+        knot_frequencies(1800, 1 / 30, 40, 1 / 3)
+    k = knot_frequencies(1800, 1 / 30, 8, 1 / 3)
+    B = interpolation_matrix(k, k)
+    assert np.allclose(B, np.eye(8))
+    assert np.allclose(interpolation_matrix(k, np.array([1e-9, 1e9])).sum(axis=1), 1.0)
