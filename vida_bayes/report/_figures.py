@@ -128,15 +128,12 @@ def resonance_figure(ctx) -> dict:
 
     # zoom around the resonance: the paper's Fig. 4 with the half-power width
     w_lo, w_hi = paper["half_power_edges"]
-    width = max(w_hi - w_lo, 4 * (omega[1] - omega[0]))
+    width = w_hi - w_lo
     if ctx.bayes:
         width = max(width, ctx.param("gamma")["q95"])
     centre = paper["omega0"]
-    sel = (omega > centre - 6 * width) & (omega < centre + 6 * width)
-    if sel.sum() < 8:
-        i = int(np.argmin(np.abs(omega - centre)))
-        sel = np.zeros_like(sel)
-        sel[max(0, i - 8) : i + 9] = True
+    half = max(5 * width, 10 * (omega[1] - omega[0]))
+    sel = (omega > centre - half) & (omega < centre + half)
     if ctx.bayes:
         model = ctx.fit.model
         msel = (model.omega >= omega[sel].min()) & (model.omega <= omega[sel].max())
@@ -210,6 +207,7 @@ def pair_figure(ctx) -> dict:
             reference_values={k: paper[k] for k in names}, reference_values_kwargs={"color": S.PAPER, "marker": "X", "ms": 9},
         )
     fig = np.asarray(axes).ravel()[0].figure
+    axes[0, 0].set_ylabel("density")
     for i, n in enumerate(names):
         axes[-1, i].set_xlabel(label(n, ctx.units))
         if i > 0:
@@ -271,28 +269,50 @@ def force_figure(ctx) -> dict:
         u = None
         tt = ctx.paper_force["t"]
         ref = ctx.paper_force["u"]
-    ref_c = ref - np.mean(ref)
-    k = float(np.dot(ref_c, y) / max(np.dot(y, y), 1e-300))
+    k = float(np.std(ref) / max(np.std(y), 1e-300))  # the paper's "scaled version of the displacement"
     duration = t[-1] - t[0]
     window = min(duration, max(10.0, 12.0 / max(ctx.summary["paper"]["f0"], 1e-9)))
     start = t[0] + 0.5 * (duration - window)
+    # the paper's "large scale fluctuation": the zoom shows the draws low-passed to omega <= 1.2 omega0
+    w_cut = 1.2 * (float(np.median(ds["omega0"].values)) if u is not None else ctx.summary["paper"]["omega0"])
+    u_low = _low_pass(u, ctx.dt, w_cut) if u is not None else None
     fig, (ax1, ax2) = S.figure(2, 1, height=6.4)
     for ax, zoom in ((ax1, False), (ax2, True)):
         if u is not None:
-            S.band(ax, tt, u, S.FORCE, "force u(t)", lw=0.9)
+            S.band(ax, tt, u_low if zoom else u, S.FORCE, "force u(t) draws", lw=0.9)
         ax.plot(ctx.paper_force["t"], ctx.paper_force["u"] + (np.mean(ref) if u is not None else 0.0),
                 color=S.PAPER, lw=0.7, label="paper's force (band-cut)", zorder=5)
-        ax.plot(t, k * y + np.mean(ref), color=S.DATA, lw=0.8, alpha=0.8, label=f"displacement × {k:.3g} 1/s²", zorder=4)
+        ax.plot(t, k * y + np.mean(ref), color=S.DATA, lw=0.8, alpha=0.8,
+                label=f"displacement × {k:.3g} 1/s² (scaled to the force's sd)", zorder=4)
         ax.set_ylabel(f"u ({ctx.force_units})")
+        sel = (tt >= start) & (tt <= start + window) if zoom else np.ones(len(tt), dtype=bool)
+        r = (np.median(u_low, axis=0) if zoom else ref) if u is not None else ref
+        shown = [r[sel]] + ([np.percentile(u_low, [5, 95], axis=0)[:, sel].ravel()] if zoom and u is not None else [])
+        if len(y) == len(sel):
+            shown.append((k * y + np.mean(ref))[sel])
+        # limits from the bulk of the series: the Wiener draws can swing at the record's ends (wrap-around)
+        lo, hi = np.percentile(np.concatenate(shown), [0.2, 99.8])
+        pad = 0.12 * (hi - lo)
+        ax.set_ylim(lo - pad, hi + pad)
         if zoom:
             ax.set_xlim(start, start + window)
-            ax.set_title(f"Zoom: {window:.0f} s in the middle of the record")
+            ax.set_title(f"Zoom: {window:.0f} s in the middle of the record"
+                         + (f"; force draws low-passed to ω ≤ 1.2 ω0 = {w_cut:.3g} rad/s" if u is not None else ""))
         else:
             ax.set_xlim(t[0], t[-1])
             ax.set_title("Force per unit mass against the scaled displacement (paper Fig. 6)")
-    ax1.legend(loc="upper right", ncols=3)
+    fig.legend(*ax1.get_legend_handles_labels(), loc="outside lower center", ncols=3)
     ax2.set_xlabel("time t (s)")
     return S.save(fig, ctx.figdir, "force")
+
+
+def _low_pass(u, dt, omega_max):
+    """Zero the DFT bins above ``omega_max`` (rad/s) of each row of ``u`` (S, N)."""
+    n = u.shape[-1]
+    U = np.fft.rfft(u, axis=-1)
+    w = 2 * np.pi * np.fft.rfftfreq(n, dt)
+    U[..., w > omega_max] = 0
+    return np.fft.irfft(U, n=n, axis=-1)
 
 
 # -- 8. diagnostics ------------------------------------------------------------

@@ -100,10 +100,7 @@ def _decade_label(v, _pos=None) -> str:
     e = math.log10(v)
     if abs(e - round(e)) > 1e-6:
         return ""
-    e = int(round(e))
-    if -2 <= e <= 3:
-        return f"{v:g}"
-    return "10" + str(e).translate(_SUP)
+    return "10" + str(int(round(e))).translate(_SUP)
 
 
 def log_axes(ax, which: str = "xy") -> None:

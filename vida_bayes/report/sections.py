@@ -103,7 +103,7 @@ def input_section(ctx) -> Section:
         (f"{n_inv} frames were flagged invalid (red marks); the fit used the longest valid run."
          if n_inv else "No frame was flagged invalid: the whole record was used."),
     ]
-    return Section("input", "1. The input", reading, [f for f in figs if f], notes=notes)
+    return Section("input", "The input", reading, [f for f in figs if f], notes=notes)
 
 
 # -- 2 ------------------------------------------------------------------------
@@ -124,7 +124,7 @@ def resonance_section(ctx) -> Section:
             f"The periodogram peaks at ω0 = {fmt(paper['omega0'], 4)} rad/s (f0 = {fmt(paper['f0'], 4)} Hz).",
             f"Its half-power width, {fmt(w_hi - w_lo, 3)} rad/s, is the paper's estimate of the damping γ (orange).",
         ]
-    return Section("resonance", "2. Resonance", reading, [_fig(F.resonance_figure(ctx), "periodogram and model spectrum")])
+    return Section("resonance", "Resonance", reading, [_fig(F.resonance_figure(ctx), "periodogram and model spectrum")])
 
 
 # -- 3 ------------------------------------------------------------------------
@@ -145,7 +145,7 @@ def oscillator_section(ctx) -> Section | None:
     ]
     figs = [_fig(F.posterior_figure(ctx), "posterior densities"), _fig(F.pair_figure(ctx), "pair plot")]
     del paper
-    return Section("oscillator", "3. The oscillator", reading, figs)
+    return Section("oscillator", "The oscillator", reading, figs)
 
 
 # -- 4 ------------------------------------------------------------------------
@@ -154,12 +154,14 @@ def snr_section(ctx) -> Section:
 
     paper = ctx.summary["paper"]
     reading = [
-        "Where the force's power density (green) stands well above the noise mapped into the force (red), "
-        "the force is seen; where it does not, the posterior falls back to the prior.",
+        ("Where the force's power density (green) stands well above the noise mapped into the force (red), "
+         "the force is seen; where it does not, the posterior falls back to the prior." if ctx.bayes else
+         "Where the force's power density (solid) stands well above the noise mapped into the force (dashed), "
+         "the force estimate can be trusted; elsewhere it is mostly tracking noise."),
         f"The paper keeps only bins whose ratio exceeds {fmt(paper.get('snr_threshold', 50), 3)}: here ω/ω0 up to "
         f"{fmt(paper.get('band_over_omega0'), 3)}" + ("; the blue band is the same ratio with its uncertainty." if ctx.bayes else "."),
     ]
-    return Section("snr", "4. Noise and signal", reading, [_fig(F.snr_figure(ctx), "force and noise PSD and their ratio")])
+    return Section("snr", "Noise and signal", reading, [_fig(F.snr_figure(ctx), "force and noise PSD and their ratio")])
 
 
 # -- 5 ------------------------------------------------------------------------
@@ -180,7 +182,7 @@ def force_section(ctx) -> Section:
             "bins above the threshold.",
             "It is compared with the scaled displacement (grey): slow force swings drive slow motion.",
         ]
-    return Section("force", "5. The force", reading, [_fig(F.force_figure(ctx), "force time series")])
+    return Section("force", "The force", reading, [_fig(F.force_figure(ctx), "force time series")])
 
 
 # -- 6 ------------------------------------------------------------------------
@@ -191,7 +193,7 @@ def phenomenon_section(ctx) -> Section | None:
     kind = phen.get("kind") if isinstance(phen, dict) else None
     builder = PHENOMENON_SECTIONS.get(kind)
     if builder is None:
-        return Section("phenomenon", "6. The phenomenon", [],
+        return Section("phenomenon", "The phenomenon", [],
                        notes=[f"This fit has a phenomenon of kind '{kind}', but no report section is registered for it."])
     return builder(ctx)
 
@@ -220,7 +222,10 @@ def table_section(ctx) -> Section:
                       {"text": fmt(s.get("r_hat")), "value": s.get("r_hat"), "key": "r_hat"},
                       {"text": fmt(s.get("ess_bulk"), 4) if s.get("ess_bulk") is None else f"{s['ess_bulk']:.0f}",
                        "value": s.get("ess_bulk"), "key": "ess_bulk"}]
-        cells.append({"text": fmt(paper.get(name)), "value": paper.get(name), "key": "paper"})
+        if ctx.bayes:
+            cells.append({"text": fmt(paper.get(name)), "value": paper.get(name), "key": "paper"})
+        else:
+            del cells[3:5]
         rows.append(cells)
     if ctx.bayes:
         header = ["quantity", "units", "median", "5 %", "95 %", "25 %", "75 %", "mean", "sd", "r_hat", "ess_bulk", "paper"]
@@ -229,7 +234,7 @@ def table_section(ctx) -> Section:
             "All numbers but the 25/75 % columns are copied from summary.json; the 25/75 % are percentiles of the posterior draws in posterior.nc.",
         ]
     else:
-        header = ["quantity", "units", "estimate", "5 %", "95 %", "paper"]
+        header = ["quantity", "units", "estimate"]
         reading = ["The paper's estimator gives point estimates only: no intervals, no convergence diagnostics.",
                    "The numbers are copied from summary.json."]
     tables = [{"id": "parameters", "caption": "Parameters and derived quantities", "header": header, "rows": rows}]
@@ -240,7 +245,7 @@ def table_section(ctx) -> Section:
                  for f, a, b, c in zip(fs["knots_hz"], fs["log_psd_q50"], fs["log_psd_q05"], fs["log_psd_q95"])]
         tables.append({"id": "force_spectrum", "caption": "Force spectrum knots (summary.json \"force_spectrum\")",
                        "header": ["knot", "units", "median", "5 %", "95 %"], "rows": krows})
-    return Section("table", "7. All quantities", reading, tables=tables)
+    return Section("table", "All quantities", reading, tables=tables)
 
 
 # -- 8 ------------------------------------------------------------------------
@@ -268,8 +273,8 @@ def diagnostics_section(ctx) -> Section | None:
             ["optimizer starts", smp.get("n_optimizer_starts", "")], ["sampling time (s)", fmt(smp.get("elapsed_s"), 3)]]
     tau_rows = [[k, fmt(v, 3)] for k, v in (smp.get("tau") or {}).items()]
     tables = [{"id": "sampler", "caption": "Sampler", "header": ["", ""], "rows": rows},
-              {"id": "tau", "caption": "Integrated autocorrelation time per sampled coordinate (steps)", "header": ["coordinate", "τ"], "rows": tau_rows}]
-    return Section("diagnostics", "8. Diagnostics", reading, figs, tables)
+              {"id": "tau", "caption": "τ per sampled coordinate (steps)", "header": ["coordinate", "τ"], "rows": tau_rows}]
+    return Section("diagnostics", "Diagnostics", reading, figs, tables)
 
 
 def diagnostic_problems(ctx) -> list:
@@ -305,7 +310,7 @@ def provenance_section(ctx) -> Section:
     rows += [["report", "vida report (this page)"]]
     reading = ["Where the numbers come from: the input file and its checksum, the model card, the seed and the exact command.",
                "Rerunning that command with the same versions reproduces the fit exactly."]
-    return Section("provenance", "9. Provenance", reading,
+    return Section("provenance", "Provenance", reading,
                    tables=[{"id": "provenance", "caption": "Provenance", "header": ["", ""], "rows": rows}])
 
 
