@@ -1,0 +1,225 @@
+"""Benchmarks of the foundation (issue 2). Each part compares against a reference in the same run.
+
+    python benchmarks/bench_fit.py likelihood   # cost per walker-evaluation vs celerite2's SHOTerm GP
+    python benchmarks/bench_fit.py fit          # wall time and ESS/s of `vida fit` vs celerite2 + emcee
+    python benchmarks/bench_fit.py scaling      # per-step cost for N = 1800, 18000, 180000
+    python benchmarks/bench_fit.py accuracy [--sims 50]   # posterior vs the paper's estimator
+
+Each writes reports/bench_fit_<part>.md (merged into reports/benchmarks.md).
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+warnings.simplefilter("ignore")
+
+from vida_bayes.cards import load_card  # noqa: E402
+from vida_bayes.fit.model import OscillatorModel  # noqa: E402
+from vida_bayes.simulate import red_psd, simulate_oscillator, white_psd  # noqa: E402
+
+FPS = 30.0
+
+
+def _write(part, text):
+    path = ROOT / "reports" / f"bench_fit_{part}.md"
+    cmd = "python benchmarks/bench_fit.py " + " ".join(sys.argv[1:])
+    path.write_text(f"<!-- produced by: {cmd} -->\n" + text + f"\n\nCommand: `{cmd}` ({time.strftime('%Y-%m-%d')}, 2-core machine)\n")
+    print(text)
+
+
+def _celerite_loglike(y, dt, sigma):
+    import celerite2
+    from celerite2 import terms
+
+    t = np.arange(len(y)) * dt
+
+    def ll(log_s0, log_w0, log_q, log_sig):
+        term = terms.SHOTerm(S0=np.exp(log_s0), w0=np.exp(log_w0), Q=np.exp(log_q))
+        gp = celerite2.GaussianProcess(term, mean=float(np.mean(y)))
+        gp.compute(t, diag=np.exp(2 * log_sig), quiet=True)
+        return gp.log_likelihood(y)
+
+    return ll
+
+
+def likelihood():
+    card = load_card("generic_oscillator")
+    r = simulate_oscillator(5.0, 0.4, red_psd(2000.0, 0.3, 5 / 3), 60, FPS, 0.05, rng=1)
+    model = OscillatorModel(r.y, 1 / FPS, card)
+    theta = model.sample_prior(np.random.default_rng(0), 24)
+    reps = 400
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        model(theta)
+    whittle = (time.perf_counter() - t0) / reps / 24
+    ll = _celerite_loglike(r.y, 1 / FPS, 0.05)
+    reps_c = 300
+    t0 = time.perf_counter()
+    for i in range(reps_c):
+        ll(2.0, np.log(5.0) + 1e-6 * i, np.log(6.0), np.log(0.05))
+    cel = (time.perf_counter() - t0) / reps_c
+    _write(
+        "likelihood",
+        "| N | vida_bayes Whittle (per walker-evaluation, 24 walkers) | celerite2 SHOTerm GP (per evaluation) | ratio |\n"
+        "|---|---|---|---|\n"
+        f"| 1800 | {whittle * 1e6:.1f} µs | {cel * 1e6:.0f} µs | {cel / whittle:.1f}× |",
+    )
+
+
+def _ess_min(idata_or_arrays):
+    import arviz as az
+
+    return min(float(az.ess(np.asarray(a), method="bulk")) for a in idata_or_arrays)
+
+
+def fit():
+    import arviz as az
+
+    r = simulate_oscillator(2 * np.pi * 0.8, 0.4, white_psd(300.0), 60, FPS, 0.05, rng=5)
+    tmp = Path(tempfile.mkdtemp())
+    lines = "t,x0\n" + "\n".join(f"{t:.12g},{v:.9g}" for t, v in zip(r.t, r.y))
+    (tmp / "tracks.csv").write_text(lines + "\n")
+    rows = []
+    for rep in range(3):
+        t0 = time.perf_counter()
+        subprocess.run([str(ROOT / ".venv/bin/vida"), "fit", str(tmp / "tracks.csv"), "--out", str(tmp / f"fit{rep}"),
+                        "--seed", str(rep), "--no-progress"], check=True, capture_output=True)
+        wall = time.perf_counter() - t0
+        s = json.loads((tmp / f"fit{rep}" / "summary.json").read_text())
+        ess = min(s["parameters"][k]["ess_bulk"] for k in ("omega0", "gamma", "sigma_noise"))
+        rhat = max(s["parameters"][k]["r_hat"] for k in ("omega0", "gamma", "sigma_noise"))
+        rows.append((wall, ess, rhat, s["parameters"]["omega0"]["q50"], s["parameters"]["omega0"]["sd"],
+                     s["parameters"]["gamma"]["q50"], s["parameters"]["gamma"]["sd"]))
+    # reference: celerite2 + emcee (stretch move, 32 walkers, 4 parameters), burn-in included
+    t0 = time.perf_counter()
+    import celerite2  # noqa: F401
+    import emcee
+
+    ll = _celerite_loglike(r.y, 1 / FPS, 0.05)
+
+    def logp(p):
+        log_s0, log_w0, log_q, log_sig = p
+        if not (-10 < log_s0 < 20 and np.log(0.9) < log_w0 < np.log(38) and np.log(1.6) < log_q < np.log(50) and -6 < log_sig < 1.1):
+            return -np.inf
+        v = ll(*p)
+        return v if np.isfinite(v) else -np.inf
+
+    rng = np.random.default_rng(0)
+    p0 = np.array([3.0, np.log(5.0), np.log(6.0), np.log(0.05)]) + 1e-3 * rng.standard_normal((32, 4))
+    sampler = emcee.EnsembleSampler(32, 4, logp)
+    sampler.random_state = np.random.RandomState(0).get_state()
+    sampler.run_mcmc(p0, 3000, progress=False)
+    tau = float(np.max(sampler.get_autocorr_time(tol=0)))
+    burn = int(3 * tau)
+    chain = sampler.get_chain(discard=burn)
+    wall_c = time.perf_counter() - t0
+    w0 = np.exp(chain[:, :, 1])
+    q = np.exp(chain[:, :, 2])
+    gam = w0 / q
+    sig = np.exp(chain[:, :, 3])
+    ess_c = min(float(az.ess(np.swapaxes(a, 0, 1), method="bulk")) for a in (w0, gam, sig))
+    rhat_c = max(float(az.rhat(np.swapaxes(a, 0, 1))) for a in (w0, gam, sig))
+    ours = np.array(rows)
+    ess_s = ours[:, 1] / ours[:, 0]
+    text = (
+        "| run | wall (s, process start to summary.json) | min bulk ESS (omega0, gamma, sigma_noise) | max r_hat | ESS/s |\n|---|---|---|---|---|\n"
+        + "\n".join(f"| vida fit seed {i} | {w:.1f} | {e:.0f} | {rh:.3f} | {e / w:.0f} |" for i, (w, e, rh, *_) in enumerate(rows))
+        + f"\n| celerite2 + emcee, 32 walkers × 3000 steps (tau {tau:.0f}) | {wall_c:.1f} | {ess_c:.0f} | {rhat_c:.3f} | {ess_c / wall_c:.0f} |\n\n"
+        f"ESS per second, vida fit / celerite2+emcee: {np.median(ess_s) / (ess_c / wall_c):.1f}× (median of the 3 vida fits).\n\n"
+        "Posterior medians on this white-force record (both models are right here):\n\n"
+        f"| quantity | vida fit median ± sd | celerite2+emcee median ± sd | difference in posterior sd |\n|---|---|---|---|\n"
+        f"| omega0 | {ours[0, 3]:.4f} ± {ours[0, 4]:.4f} | {np.median(w0):.4f} ± {np.std(w0):.4f} | {(ours[0, 3] - np.median(w0)) / np.std(w0):+.2f} |\n"
+        f"| gamma | {ours[0, 5]:.4f} ± {ours[0, 6]:.4f} | {np.median(gam):.4f} ± {np.std(gam):.4f} | {(ours[0, 5] - np.median(gam)) / np.std(gam):+.2f} |"
+    )
+    _write("fit", text)
+
+
+def scaling():
+    from vida_bayes.fit.sampler import run_emcee
+    import dataclasses
+
+    card = load_card("generic_oscillator")
+    rows = []
+    for n in (1800, 18000, 180000):
+        r = simulate_oscillator(5.0, 0.4, red_psd(2000.0, 0.3, 5 / 3), n / FPS, FPS, 0.05, rng=2)
+        c = dataclasses.replace(card, n_knots=8)
+        model = OscillatorModel(r.y, 1 / FPS, c)
+        th = model.sample_prior(np.random.default_rng(0), 24)
+        t0 = time.perf_counter()
+        reps = max(3, 2000 // (n // 1800))
+        for _ in range(reps):
+            model(th)
+        per_eval = (time.perf_counter() - t0) / reps
+        rows.append((n, per_eval))
+    base = rows[0][1]
+    _write(
+        "scaling",
+        "| N | log-posterior cost, 24 walkers | relative to N = 1800 | N ratio |\n|---|---|---|---|\n"
+        + "\n".join(f"| {n} | {c * 1e3:.2f} ms | {c / base:.1f}× | {n / 1800:.0f}× |" for n, c in rows)
+        + "\n\nThe number of sampler steps does not grow with N (it is set by the autocorrelation time), so the fit time grows as this cost does.",
+    )
+
+
+def accuracy(n_sims=50):
+    from vida_bayes.fit.run import fit_signal
+
+    card = load_card("generic_oscillator")
+    rng = np.random.default_rng(2026)
+    rec = []
+    t_start = time.perf_counter()
+    for i in range(n_sims):
+        zeta = float(np.exp(rng.uniform(np.log(0.01), np.log(0.1))))
+        f0 = float(np.exp(rng.uniform(np.log(0.4), np.log(1.5))))
+        omega0 = 2 * np.pi * f0
+        corner = float(np.exp(rng.uniform(np.log(0.1), np.log(0.5))))
+        r = simulate_oscillator(omega0, 2 * zeta * omega0, red_psd(2000.0, corner, 5 / 3), 60, FPS, 0.05, rng=10_000 + i)
+        res = fit_signal(r.y, 1 / FPS, card, seed=i)
+        p = res.physical()
+        rec.append({
+            "omega0": omega0, "gamma": 2 * zeta * omega0, "zeta": zeta,
+            "paper_omega0": res.paper.omega0, "paper_gamma": res.paper.gamma,
+            "q": {k: np.percentile(p[k], [5, 50, 95]).tolist() for k in ("omega0", "gamma", "zeta")},
+            "sd_zeta": float(np.std(p["zeta"])), "cycles": f0 * 60.0, "gamma_T": 2 * zeta * omega0 * 60.0,
+        })
+        print(f"{i + 1}/{n_sims} {time.perf_counter() - t_start:.0f}s", file=sys.stderr)
+    def rrmse(est, tru):
+        est, tru = np.asarray(est), np.asarray(tru)
+        return float(np.sqrt(np.mean(((est - tru) / tru) ** 2)))
+    out = {}
+    for k in ("omega0", "gamma"):
+        tru = [r[k] for r in rec]
+        out[k] = (rrmse([r["q"][k][1] for r in rec], tru), rrmse([r[f"paper_{k}"] for r in rec], tru),
+                  float(np.mean([r["q"][k][0] <= r[k] <= r["q"][k][2] for r in rec])))
+    cov_z = float(np.mean([r["q"]["zeta"][0] <= r["zeta"] <= r["q"]["zeta"][2] for r in rec]))
+    # Au (2014): c.o.v.(zeta) ~ sqrt(1 / (2 pi zeta N_c)) where damping is identifiable (gamma T >= 10)
+    au = [(r["sd_zeta"] / r["zeta"]) / np.sqrt(1 / (2 * np.pi * r["zeta"] * r["cycles"])) for r in rec if r["gamma_T"] >= 10]
+    text = (
+        f"{n_sims} simulated red-force records (zeta log-uniform 0.01–0.1, f0 log-uniform 0.4–1.5 Hz, 60 s at 30 fps, "
+        f"sigma_noise 0.05 px), fitted with the generic card's settings; total {time.perf_counter() - t_start:.0f} s.\n\n"
+        "| quantity | posterior median rel. RMSE | paper estimator rel. RMSE | ratio (paper / posterior) | 90 % interval coverage |\n|---|---|---|---|---|\n"
+        + "\n".join(f"| {k} | {a:.3f} | {b:.3f} | {b / a:.1f}× | {c:.2f} |" for k, (a, b, c) in out.items())
+        + f"\n| zeta | | | | {cov_z:.2f} |\n\n"
+        f"Au's uncertainty law, on the {len(au)} records with gamma × duration ≥ 10: posterior c.o.v.(zeta) / (1/(2π ζ N_c))^½ "
+        f"median {np.median(au):.2f}, range {np.min(au):.2f}–{np.max(au):.2f}." if au else "no record with gamma T >= 10"
+    )
+    (ROOT / "reports" / "bench_fit_accuracy.json").write_text(json.dumps(rec, indent=1))
+    _write("accuracy", text)
+
+
+if __name__ == "__main__":
+    part = sys.argv[1] if len(sys.argv) > 1 else "likelihood"
+    if part == "accuracy":
+        n = int(sys.argv[sys.argv.index("--sims") + 1]) if "--sims" in sys.argv else 50
+        accuracy(n)
+    else:
+        {"likelihood": likelihood, "fit": fit, "scaling": scaling}[part]()
