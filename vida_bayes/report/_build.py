@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import shutil
 import time
-import warnings
+import warnings as _warnings
 from pathlib import Path
 
 from .._errors import VidaInputError
@@ -41,9 +41,9 @@ def make_report(fit_dir, out, command=None) -> Path:
     t0 = time.perf_counter()
     with staged_output_dir(out) as stage:
         ctx = load_context(fit_dir, stage / FIG_DIR)
-        with warnings.catch_warnings():
+        with _warnings.catch_warnings():
             # ArviZ 0.23 calls a matplotlib helper deprecated in 3.11: its notice, not ours
-            warnings.filterwarnings("ignore", message=".*alias_mapping to normalize_kwargs.*")
+            _warnings.filterwarnings("ignore", message=".*alias_mapping to normalize_kwargs.*")
             sections = [s for s in (b(ctx) for b in SEC.BUILDERS) if s is not None]
         warnings = list(ctx.summary.get("warnings") or []) + SEC.diagnostic_problems(ctx) + ctx.warnings
         shutil.copyfile(fit_dir / "summary.json", stage / "summary.json")
