@@ -30,7 +30,7 @@ def signal_figure(ctx) -> dict:
     ax.set_xlabel("time t (s)")
     ax.set_ylabel(f"{sig.column} ({ctx.units})")
     ax.set_title(f"Tracked signal '{sig.column}'")
-    ax.legend(loc="upper right", ncols=3)
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncols=3)
     return S.save(fig, ctx.figdir, "input_signal")
 
 
@@ -175,11 +175,14 @@ def posterior_figure(ctx) -> dict:
     plt = S.pyplot()
     fig, axes = S.figure(2, 3, height=5.2)
     axes = axes.ravel()
-    az.plot_posterior(ctx.fit.idata, var_names=list(OSC_VARS), hdi_prob=0.9, point_estimate="median",
-                      ax=axes[: len(OSC_VARS)], textsize=9, round_to=3)
+    az.plot_posterior(ctx.fit.idata, var_names=list(OSC_VARS), hdi_prob="hide", point_estimate=None,
+                      ax=axes[: len(OSC_VARS)], textsize=9)
     paper = ctx.summary["paper"]
     for ax, name in zip(axes, OSC_VARS):
-        ax.set_title(label(name, ctx.units), fontsize=10)
+        p = ctx.param(name)  # the interval drawn is summary.json's 5-95 %, as in the table
+        ax.set_title(f"{label(name, ctx.units)}\nmedian {p['q50']:.3g}, 90 %: {p['q05']:.3g} – {p['q95']:.3g}", fontsize=9.5)
+        ax.plot([p["q05"], p["q95"]], [0, 0], color="k", lw=4, solid_capstyle="butt", zorder=5, clip_on=False)
+        ax.plot([p["q50"]], [0], "o", color="white", mec="k", ms=6, zorder=6, clip_on=False)
         if name in paper:
             ax.axvline(paper[name], color=S.PAPER, lw=1.6, ls="--")
     axes[-1].axis("off")
@@ -187,7 +190,7 @@ def posterior_figure(ctx) -> dict:
 
     axes[-1].legend(
         handles=[Line2D([], [], color="C0", lw=2, label="posterior density"),
-                 Line2D([], [], color="k", lw=3, label="90 % highest density interval"),
+                 Line2D([], [], color="k", lw=4, marker="o", mfc="white", label="median and 5–95 % interval"),
                  Line2D([], [], color=S.PAPER, lw=1.6, ls="--", label="paper's point estimate")],
         loc="center", fontsize=9, frameon=False)
     del plt
@@ -323,11 +326,11 @@ def trace_figure(ctx) -> dict:
     import arviz as az
 
     plt = S.pyplot()
-    axes = az.plot_trace(ctx.fit.idata, var_names=DIAG_VARS, compact=True, figsize=(S.WIDTH, 5.4),
+    axes = az.plot_trace(ctx.fit.idata, var_names=DIAG_VARS, compact=True, combined=True, figsize=(S.WIDTH, 5.4),
                          trace_kwargs={"linewidth": 0.4, "alpha": 0.5}, plot_kwargs={"linewidth": 0.6})
     fig = axes[0, 0].figure
     for i, n in enumerate(DIAG_VARS):
-        axes[i, 0].set_title(f"{label(n, ctx.units)}: density per walker", fontsize=10)
+        axes[i, 0].set_title(f"{label(n, ctx.units)}: density (all walkers)", fontsize=10)
         axes[i, 1].set_title(f"{label(n, ctx.units)}: trace", fontsize=10)
         axes[i, 1].set_xlabel("draw (after burn-in and thinning)" if i == len(DIAG_VARS) - 1 else "")
     fig.set_layout_engine("constrained")
