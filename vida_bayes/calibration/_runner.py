@@ -161,7 +161,7 @@ def _iter_dask(tasks, client):
     futures = client.map(run_simulation, *zip(*tasks), pure=False, key=[f"vida-sbc-{t[1]}-{t[2]}" for t in tasks])
     by_key = {f.key: t for f, t in zip(futures, tasks)}
     try:
-        for fut in as_completed(futures):
+        for fut in as_completed(futures, loop=client.loop):
             try:
                 yield fut.result()
             except Exception as exc:  # e.g. KilledWorker

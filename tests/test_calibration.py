@@ -1,0 +1,274 @@
+"""Simulation-based calibration (``vida calibrate``): it passes for the real likelihood,
+fails for a deliberately miscalibrated one with the same number of simulations, gives
+the same ranks on a Dask cluster as on the local pool, resumes, and refuses bad input.
+
+The SBC here is small: a card derived from ``generic_oscillator`` with narrower priors
+(f0 in 0.3–1.5 Hz, so a 60 s record holds >= 18 cycles of the lowest frequency),
+3 force knots, 12 walkers and a short sampler cap; records of N = 600 samples at
+10 fps.  Thresholds (stated): every parameter's uniformity p >= 0.001 (8 parameters,
+so a calibrated model fails by chance with probability < 1 %), and every parameter's
+observed 90 % coverage inside the 99 % binomial interval around 0.90.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import time
+
+import numpy as np
+import pytest
+
+from vida_bayes._errors import VidaInputError
+from vida_bayes.calibration import coverage_table, run_calibration, uniformity_test
+from vida_bayes.calibration._stats import acceptance_interval
+from vida_bayes.cards import load_card
+from vida_bayes.cli import main
+
+N_SIMS = 24
+SEED = 11
+DURATION, FPS = 60.0, 10.0
+P_MIN = 1e-3
+
+SMALL_CARD = """
+# generic_oscillator with narrower priors and a reduced sampler, for fast SBC tests
+[card]
+name = "sbc_test_small"
+signal = "displacement"
+signal_units = "px"
+[prior.omega0]
+dist = "loguniform"
+lower = 1.885     # 0.3 Hz: 18 cycles in 60 s
+upper = 9.425     # 1.5 Hz (Nyquist at 10 fps: 5 Hz)
+[prior.zeta]
+dist = "loguniform"
+lower = 0.03
+upper = 0.2
+[prior.sigma_noise]
+dist = "loguniform"
+lower = 0.05
+upper = 0.5
+[force_spectrum]
+kind = "free"
+n_knots = 3
+min_spacing_octaves = 0.333
+step_sd = 0.7
+[force_spectrum.level]
+dist = "loguniform"
+lower = 1.0
+upper = 100.0
+[rest]
+kind = "data_mean"
+[sampler]
+n_walkers = 12
+min_steps = 500
+max_steps = 1000
+check_every = 500
+tau_multiple = 30
+tau_rtol = 0.1
+n_starts = 2
+"""
+
+
+@pytest.fixture(scope="module")
+def card_path(tmp_path_factory):
+    p = tmp_path_factory.mktemp("card") / "small.toml"
+    p.write_text(SMALL_CARD)
+    card = load_card(p)
+    assert card.lowest_frequency_hz() * DURATION >= 8
+    return p
+
+
+@pytest.fixture(scope="module")
+def sbc_ok(card_path, tmp_path_factory):
+    out = tmp_path_factory.mktemp("sbc") / "ok"
+    s = run_calibration(card_path, N_SIMS, out, seed=SEED, duration=DURATION, fps=FPS, jobs=2, progress=False)
+    return out, s
+
+
+@pytest.fixture(scope="module")
+def sbc_bad(card_path, tmp_path_factory):
+    out = tmp_path_factory.mktemp("sbc") / "bad"
+    s = run_calibration(
+        card_path, N_SIMS, out, seed=SEED, duration=DURATION, fps=FPS, jobs=2, progress=False, _miscalibrate=2.0
+    )
+    return out, s
+
+
+def _ranks(out):
+    recs = [json.loads(p.read_text()) for p in sorted((out / "sims").glob("sim_*.json"))]
+    return {r["index"]: {k: v["rank"] for k, v in r["parameters"].items()} for r in recs}
+
+
+# -- the statistics on their own ----------------------------------------------------
+def test_uniformity_test_passes_uniform_and_fails_biased():
+    rng = np.random.default_rng(0)
+    assert uniformity_test(rng.random(200))["ks_p"] > 0.01
+    assert uniformity_test(rng.random(200) ** 2)["ks_p"] < 1e-3  # piled low
+    assert uniformity_test(rng.beta(0.5, 0.5, 200))["chi2_p"] < 1e-3  # U shape (over-confident)
+
+
+def test_coverage_table_intervals():
+    flags = {"0.9": [True] * 90 + [False] * 10, "0.5": [True] * 80 + [False] * 20}
+    t = coverage_table(flags)
+    assert t["0.9"]["observed"] == 0.9 and t["0.9"]["ok"]
+    assert not t["0.5"]["ok"]
+    lo, hi = acceptance_interval(200, 0.9)
+    assert 0.83 < lo < 0.87 < 0.93 < hi < 0.96
+
+
+# -- (1) and (2): SBC passes for the real likelihood, fails for a broken one -----------
+def _check(summary):
+    """(passes, reasons) under the stated thresholds."""
+    reasons = []
+    for name, p in summary["parameters"].items():
+        if p["uniformity_p"] < P_MIN:
+            reasons.append(f"{name}: uniformity p = {p['uniformity_p']:.2g}")
+        lo, hi = p["coverage_detail"]["0.9"]["accept99"]
+        if not lo <= p["coverage"]["0.9"] <= hi:
+            reasons.append(f"{name}: 90 % coverage {p['coverage']['0.9']:.2f} outside [{lo:.2f}, {hi:.2f}]")
+    return not reasons, reasons
+
+
+def test_sbc_passes_for_the_real_likelihood(sbc_ok):
+    out, s = sbc_ok
+    assert s["n_simulations"] == N_SIMS and s["n_failed"] == 0
+    ok, reasons = _check(s)
+    assert ok, reasons
+    for name in ("omega0", "gamma", "zeta", "f0", "sigma_noise", "log_psd_0", "log_psd_1", "log_psd_2"):
+        assert name in s["parameters"]
+
+
+def test_sbc_fails_for_a_miscalibrated_noise_variance(sbc_bad):
+    out, s = sbc_bad
+    assert s["n_simulations"] == N_SIMS
+    ok, reasons = _check(s)
+    assert not ok
+    # the likelihood believes the noise variance is twice sigma_noise^2: the posterior of
+    # sigma_noise sits low, so the truth ranks high
+    p = s["parameters"]["sigma_noise"]
+    assert p["uniformity_p"] < P_MIN
+    assert "piled high" in p["shape"]
+
+
+def test_report_files_and_summary_contract(sbc_ok):
+    out, s = sbc_ok
+    for f in ("index.html", "summary.json", "ranks.png", "ecdf.png", "coverage.png", "ranks.csv", "run.json"):
+        assert (out / f).is_file(), f
+    disk = json.loads((out / "summary.json").read_text())
+    assert disk["n_simulations"] == N_SIMS and disk["n_failed"] == 0
+    for name, p in disk["parameters"].items():
+        assert 0 <= p["uniformity_p"] <= 1
+        assert set(p["coverage"]) == {"0.5", "0.8", "0.9", "0.95"}
+    prov = disk["provenance"]
+    assert prov["seed"] == SEED and prov["card"] == "sbc_test_small" and "numpy" in prov["versions"]
+    html = (out / "index.html").read_text()
+    assert "<img" in html and "http" not in html.split("<body>")[1].split("Provenance")[0].replace("https://", "")
+
+
+# -- (3) a Dask cluster gives the same ranks as the local pool ---------------------------
+def test_dask_local_cluster_gives_the_same_ranks(card_path, sbc_ok, tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    out_pool, _ = sbc_ok
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        s = run_calibration(
+            card_path, 4, tmp_path / "dask", seed=SEED, duration=DURATION, fps=FPS,
+            dask=cluster.scheduler_address, progress=False,
+        )
+    assert s["n_simulations"] == 4
+    pool = _ranks(out_pool)
+    dask_ranks = _ranks(tmp_path / "dask")
+    assert dask_ranks == {i: pool[i] for i in range(4)}
+
+
+# -- (4) resume and mixing ------------------------------------------------------------
+def test_resume_runs_only_the_missing_simulations(card_path, sbc_ok, tmp_path):
+    out_pool, _ = sbc_ok
+    out = tmp_path / "resume"
+    s3 = run_calibration(card_path, 3, out, seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False)
+    assert s3["n_new"] == 3 and s3["n_simulations"] == 3
+    stamps = {p.name: p.stat().st_mtime_ns for p in (out / "sims").glob("*.json")}
+    s5 = run_calibration(card_path, 5, out, seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False)
+    assert s5["n_new"] == 2 and s5["n_simulations"] == 5
+    assert all((out / "sims" / k).stat().st_mtime_ns == v for k, v in stamps.items())
+    # in-process serial records equal the pool's: seeds are per simulation, not per worker
+    pool = _ranks(out_pool)
+    assert _ranks(out) == {i: pool[i] for i in range(5)}
+    # asking for fewer reports on the first ones and runs nothing
+    s2 = run_calibration(card_path, 2, out, seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False)
+    assert s2["n_new"] == 0 and s2["n_simulations"] == 2
+
+
+@pytest.mark.parametrize(
+    "change",
+    [{"seed": SEED + 1}, {"fps": 12.0}, {"duration": 70.0}, {"card": "generic_oscillator"}],
+)
+def test_mixing_runs_is_refused(card_path, sbc_ok, change, tmp_path):
+    out_pool, _ = sbc_ok
+    out = tmp_path / "mix"
+    shutil.copytree(out_pool, out)
+    n_before = len(list((out / "sims").glob("*.json")))
+    kw = dict(seed=SEED, duration=DURATION, fps=FPS)
+    card = change.pop("card", card_path)
+    kw.update(change)
+    if card == "generic_oscillator":
+        kw.update(duration=60.0, fps=30.0, seed=SEED)
+    with pytest.raises(VidaInputError, match="different calibration run"):
+        run_calibration(card, N_SIMS + 1, out, jobs=1, progress=False, **kw)
+    assert len(list((out / "sims").glob("*.json"))) == n_before
+
+
+# -- crashes are recorded, not fatal ----------------------------------------------------
+def test_a_crashing_simulation_is_recorded(card_path, tmp_path, monkeypatch):
+    from vida_bayes.fit import run as fit_run
+
+    def boom(*a, **k):
+        raise RuntimeError("synthetic crash in the fit")
+
+    monkeypatch.setattr(fit_run, "fit_signal", boom)
+    out = tmp_path / "crash"
+    s = run_calibration(card_path, 2, out, seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False)
+    assert s["n_simulations"] == 2 and s["n_failed"] == 2
+    rec = json.loads((out / "sims" / "sim_00001.json").read_text())
+    assert rec["status"] == "failed" and rec["seed"] == [SEED, 1]
+    assert "synthetic crash in the fit" in rec["error"] and "Traceback" in rec["error"]
+    assert "SeedSequence([11, 1])" in (out / "index.html").read_text()
+
+
+# -- (5) bad input: one line, exit 2 ------------------------------------------------------
+def _cli(capsys, *argv):
+    rc = main(["calibrate", *argv])
+    err = capsys.readouterr().err.strip()
+    return rc, err
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--model", "no_such_card", "--sims", "3"], "not found"),
+        (["--model", "generic_oscillator", "--sims", "0"], "--sims"),
+        (["--model", "generic_oscillator", "--sims", "3", "--duration", "20"], "cycles"),
+        (["--model", "generic_oscillator", "--sims", "3", "--jobs", "0"], "--jobs"),
+    ],
+)
+def test_bad_input_one_line_exit_2(capsys, tmp_path, argv, message):
+    rc, err = _cli(capsys, *argv, "--no-progress", "--out", str(tmp_path / "o"))
+    assert rc == 2
+    assert len(err.splitlines()) == 1 and message in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_unreachable_dask_fails_fast(capsys, card_path, tmp_path):
+    t0 = time.perf_counter()
+    rc, err = _cli(
+        capsys, "--model", str(card_path), "--sims", "2", "--duration", "60", "--fps", "10",
+        "--dask", "tcp://127.0.0.1:9", "--no-progress", "--out", str(tmp_path / "o"),
+    )
+    assert rc == 2 and len(err.splitlines()) == 1 and "Dask scheduler" in err
+    assert time.perf_counter() - t0 < 20
+
+
+def test_cli_mixing_refused(capsys, card_path, sbc_ok, tmp_path):
+    out_pool, _ = sbc_ok
+    rc, err = _cli(capsys, "--model", str(card_path), "--sims", "3", "--seed", "99", "--duration", "60", "--fps", "10",
+                   "--no-progress", "--out", str(out_pool))
+    assert rc == 2 and len(err.splitlines()) == 1 and "different calibration run" in err
