@@ -97,6 +97,7 @@ class Card:
     simulate: dict
     path: Path | None = None
     raw: dict = field(default_factory=dict)
+    phenomenon: object = None
 
     def lowest_frequency_hz(self) -> float:
         """Lowest natural frequency the prior allows (Hz)."""
@@ -224,9 +225,11 @@ def card_from_dict(raw: dict, path: Path | None = None) -> Card:
     for key, default in _SAMPLER_DEFAULTS.items():
         settings[key] = _number(stab, key, "sampler", default, positive=True, integer=isinstance(default, int))
     sampler = SamplerSettings(**settings)
-    if sampler.n_walkers < 2 * (3 + n_knots):
+    n_extra = 2 if raw.get("phenomenon") is not None else 0
+    if sampler.n_walkers < 2 * (3 + n_knots + n_extra):
         raise VidaInputError(
-            f"sampler.n_walkers: {sampler.n_walkers} is too few for {3 + n_knots} parameters; use at least {2 * (3 + n_knots)}"
+            f"sampler.n_walkers: {sampler.n_walkers} is too few for up to {3 + n_knots + n_extra} parameters; "
+            f"use at least {2 * (3 + n_knots + n_extra)}"
         )
 
     sim = raw.get("simulate", {})
@@ -236,9 +239,12 @@ def card_from_dict(raw: dict, path: Path | None = None) -> Card:
     if "zeta" in sim and "gamma" in sim:
         raise VidaInputError("simulate: give zeta or gamma, not both")
 
-    phen = raw.get("phenomenon", {})
-    if phen:
-        raise VidaInputError("phenomenon: this version of vida_bayes knows no phenomenon tables yet")
+    phen = raw.get("phenomenon")
+    phenomenon = None
+    if phen is not None:
+        from .phenomena import parse_phenomenon
+
+        phenomenon = parse_phenomenon(phen)
 
     return Card(
         name=name,
@@ -257,4 +263,5 @@ def card_from_dict(raw: dict, path: Path | None = None) -> Card:
         simulate=sim,
         path=path,
         raw=raw,
+        phenomenon=phenomenon,
     )

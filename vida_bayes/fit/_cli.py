@@ -6,12 +6,12 @@ import sys
 from .._errors import VidaInputError
 
 
-def _pair(text: str):
+def _pair(text: str, flag: str):
     try:
-        lo, hi = (float(v) for v in text.split(","))
+        a, b = (float(v) for v in text.split(","))
     except ValueError:
-        raise VidaInputError(f"--f0-range: expected LOW,HIGH in Hz, got {text!r}") from None
-    return lo, hi
+        raise VidaInputError(f"{flag}: expected two numbers A,B, got {text!r}") from None
+    return a, b
 
 
 def register(sub) -> None:
@@ -32,6 +32,7 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, same result")
     p.add_argument("--force-draws", type=int, default=200, help="posterior draws of u(t) to write (default 200)")
     p.add_argument("--rest", help="rest position X or X,SD in signal units (default: the card's rule)")
+    p.add_argument("--reference-wind", help="MEAN,SD in m/s: a measured mean wind speed (wind cards) that narrows kappa")
     p.add_argument("--f0-range", help="LOW,HIGH in Hz: replace the card's prior on f0 by log-uniform over it")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     p.set_defaults(func=run)
@@ -42,7 +43,8 @@ def run(args) -> int:
     from .api import fit
 
     card = load_card(args.model)  # card errors before any work
-    f0_range = _pair(args.f0_range) if args.f0_range else None
+    f0_range = _pair(args.f0_range, "--f0-range") if args.f0_range else None
+    reference = _pair(args.reference_wind, "--reference-wind") if args.reference_wind else None
     result, summary = fit(
         args.tracks,
         out=args.out,
@@ -56,6 +58,7 @@ def run(args) -> int:
         f0_range=f0_range,
         progress=not args.no_progress and sys.stderr.isatty(),
         command=args._argv,
+        reference_wind=reference,
     )
     print(format_summary(summary))
     print(f"wrote {args.out}/summary.json")
@@ -73,6 +76,10 @@ def format_summary(summary: dict) -> str:
         rh = f"{s['r_hat']:6.3f}" if s.get("r_hat") is not None else f"{'-':>6}"
         es = f"{s['ess_bulk']:6.0f}" if s.get("ess_bulk") is not None else f"{'-':>6}"
         lines.append(f"  {name:<12} {fmt(s['q05'])} {fmt(s['q50'])} {fmt(s['q95'])} {rh} {es} {fmt(paper.get(name))}")
+    for name in ("wind_mean_speed", "wind_turbulence_intensity", "wave_height_significant", "wave_period_peak"):
+        if name in summary["parameters"]:
+            s = summary["parameters"][name]
+            lines.append(f"  {name:<26} {s['q05']:11.5g} {s['q50']:11.5g} {s['q95']:11.5g}")
     for w in summary.get("warnings", []):
         lines.append(f"  warning: {w}")
     return "\n".join(lines)

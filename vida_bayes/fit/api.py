@@ -89,7 +89,7 @@ def write_fit_folder(result: FitResult, out, signal=None, n_force_draws: int = 2
             summary["parameters"] = R.paper_parameters(paper)
         else:
             idata = R.to_inference_data(result, t=t, attrs={"signal_column": summary["input"]["signal"] or ""})
-            params = R.summarize_posterior(idata, R.SCALARS)
+            params = R.summarize_posterior(idata, list(R.SCALARS) + R.extra_names(model))
             summary["parameters"] = params
             lp = np.asarray(idata.posterior["log_force_psd"].values).reshape(-1, model.n_knots)
             summary["force_spectrum"] = {
@@ -103,9 +103,14 @@ def write_fit_folder(result: FitResult, out, signal=None, n_force_draws: int = 2
             summary["warnings"] += R.diagnostic_warnings(params) + R.prior_dominance_warnings(result, params)
             with atomic_path(stage / "posterior.nc") as tmp:
                 idata.to_netcdf(str(tmp))
-            if n_force_draws > 0:
-                write_force_draws(result, stage / "force_draws.nc", n_force_draws, t, seed)
-                summary["force_draws"] = {"file": "force_draws.nc", "n_draws": int(n_force_draws), "units": "signal/s^2"}
+            phen = model.phenomenon
+            n_draws = max(n_force_draws, 200 if phen is not None else 0)
+            if n_draws > 0:
+                idx, theta, force = write_force_draws(result, stage / "force_draws.nc", n_draws, t, seed)
+                summary["force_draws"] = {"file": "force_draws.nc", "n_draws": int(n_draws), "units": "signal/s^2"}
+            if phen is not None:
+                summary["phenomenon"], extra = write_phenomenon(result, stage / "phenomenon.nc", idx, theta, force, t, seed)
+                params.update(extra)
         write_json_atomic(stage / "summary.json", summary)
     return summary
 
@@ -140,6 +145,31 @@ def write_force_draws(result: FitResult, path, n: int, t, seed: int = 0) -> None
     )
     with atomic_path(path) as tmp:
         ds.to_netcdf(str(tmp), engine="h5netcdf")
+    return idx, theta, u
+
+
+def write_phenomenon(result: FitResult, path, idx, theta, force, t, seed: int = 0):
+    """The phenomenon's draws (NetCDF) and the summaries of its scalars."""
+    import xarray as xr
+
+    phen = result.model.phenomenon
+    rng = np.random.default_rng([seed, 11])
+    data, coords, scalars, units = phen.derive(result, idx, theta, force, t, rng)
+    coords = {"t": (("time",), np.asarray(t, dtype=float), {"units": "s"}), **coords}
+    attrs = {"kind": phen.kind, "vida_bayes_format_version": R.FORMAT_VERSION}
+    if phen.kind == "waves":
+        attrs.update({"axis": phen.axis, "wave_direction_deg": float(phen.table.get("wave_direction_deg", 0.0))})
+    ds = xr.Dataset(data, coords=coords, attrs=attrs)
+    with atomic_path(path) as tmp:
+        ds.to_netcdf(str(tmp), engine="h5netcdf")
+    params = {}
+    for name, draws in scalars.items():
+        params[name] = R.draw_summary(draws)
+    info = {"kind": phen.kind, "file": path.name, "n_draws": int(len(idx)), "units": units,
+            "note": "summaries from independent posterior draws: r_hat is not defined, ess_bulk counts the draws"}
+    if phen.kind == "waves":
+        info.update({"axis": phen.axis, "wave_direction_deg": attrs["wave_direction_deg"]})
+    return info, params
 
 
 def fit(
@@ -156,6 +186,7 @@ def fit(
     f0_range=None,
     progress: bool = False,
     command=None,
+    reference_wind=None,
 ):
     """Fit a tracked signal (the Python face of ``vida fit``).
 
@@ -192,7 +223,12 @@ def fit(
     rest_spec = parse_rest(rest) if isinstance(rest, str) or rest is None else rest
     if force_draws < 0:
         raise VidaInputError("--force-draws must be >= 0")
-    result = fit_signal(sig.y, sig.dt, card_obj, method=method, seed=seed, progress=progress, rest=rest_spec)
+    if reference_wind is not None:
+        mean, sd = reference_wind
+        if not (mean > 0 and sd > 0):
+            raise VidaInputError(f"--reference-wind: mean and SD must be positive (m/s), got {mean:g},{sd:g}")
+    result = fit_signal(sig.y, sig.dt, card_obj, method=method, seed=seed, progress=progress, rest=rest_spec,
+                        options={"reference_wind": reference_wind})
     summary = None
     if out is not None:
         summary = write_fit_folder(result, Path(out), signal=sig, n_force_draws=force_draws, command=command, seed=seed)

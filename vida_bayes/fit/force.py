@@ -27,11 +27,16 @@ def wiener_terms(model, theta):
     theta = np.atleast_2d(theta)
     p = model.unpack(theta)
     omega, dt = model.omega, model.dt
-    g_u = np.exp(p["log_psd_knots"] @ model.B.T)
+    log_g = p["log_psd_knots"] @ model.B.T
+    log_nyq = p["log_psd_knots"][:, -1]
+    gain, gain_nyq = model.log_gain(theta)
+    if gain is not None:
+        log_g, log_nyq = log_g + gain, log_nyq + gain_nyq
+    g_u = np.exp(log_g)
     H = transfer_function(omega[None, :], p["omega0"][:, None], p["gamma"][:, None])
     ws = 2 * np.pi / dt
     o2, g2 = (p["omega0"] ** 2)[:, None], (p["gamma"] ** 2)[:, None]
-    alias = (_h2((omega - ws) ** 2, o2, g2) + _h2((omega + ws) ** 2, o2, g2)) * np.exp(p["log_psd_knots"][:, -1])[:, None]
+    alias = (_h2((omega - ws) ** 2, o2, g2) + _h2((omega + ws) ** 2, o2, g2)) * np.exp(log_nyq)[:, None]
     g_e = 2 * dt * p["sigma_noise"][:, None] ** 2 + alias
     return g_u, H, g_e
 
@@ -54,25 +59,32 @@ def force_draws(model, theta, force_mean=None, rng=None, mean_only: bool = False
     -------
     ndarray, shape (S, N)
     """
-    rng = np.random.default_rng(rng)
     theta = np.atleast_2d(theta)
-    s = theta.shape[0]
-    n, dt = model.n, model.dt
     g_u, H, g_e = wiener_terms(model, theta)
-    Y = model.spectrum.Y[None, :]
-    denom = np.abs(H) ** 2 * g_u + g_e
-    mean = g_u * np.conj(H) * Y / denom
-    U = mean
-    if not mean_only:
-        var = g_u * g_e / denom / (2 * n * dt)
-        z = rng.standard_normal((2,) + mean.shape)
-        U = mean + np.sqrt(var / 2) * (z[0] + 1j * z[1])
-    U_half = np.zeros((s, n // 2 + 1), dtype=complex)
-    U_half[:, model.spectrum.nu] = U
-    u = np.fft.irfft(U_half * n, n=n, axis=1)
+    u = wiener_draws(model, g_u, H, g_e, rng=rng, mean_only=mean_only)
     if force_mean is not None:
         u = u + np.asarray(force_mean, dtype=float)[:, None]
     return u
+
+
+def wiener_draws(model, g_latent, transfer, g_e, rng=None, mean_only: bool = False) -> np.ndarray:
+    """Draws of a latent series ``z(t)`` with PSD ``g_latent`` seen through ``transfer`` plus noise ``g_e``.
+
+    The observed DFT is ``Y = transfer * Z + E``; each argument is (S, M)
+    at the analysis bins.  Returns (S, N) series with zero mean.
+    """
+    rng = np.random.default_rng(rng)
+    n, dt = model.n, model.dt
+    Y = model.spectrum.Y[None, :]
+    denom = np.abs(transfer) ** 2 * g_latent + g_e
+    Z = g_latent * np.conj(transfer) * Y / denom
+    if not mean_only:
+        var = g_latent * g_e / denom / (2 * n * dt)
+        z = rng.standard_normal((2,) + Z.shape)
+        Z = Z + np.sqrt(var / 2) * (z[0] + 1j * z[1])
+    half = np.zeros((Z.shape[0], n // 2 + 1), dtype=complex)
+    half[:, model.spectrum.nu] = Z
+    return np.fft.irfft(half * n, n=n, axis=1)
 
 
 def snr_ratio(model, theta) -> np.ndarray:

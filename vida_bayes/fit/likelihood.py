@@ -149,14 +149,21 @@ class WhittleKernel:
             self._buffers[w] = (np.empty((w, m)), np.empty((w, m)), np.empty((w, m)))
         return self._buffers[w]
 
-    def loglike(self, omega0, gamma, sigma_noise, log_psd_knots) -> np.ndarray:
-        """Whittle log-likelihood per walker, shape (W,); non-finite -> ``-inf``."""
+    def loglike(self, omega0, gamma, sigma_noise, log_psd_knots, log_gain=None, log_gain_nyquist=None) -> np.ndarray:
+        """Whittle log-likelihood per walker, shape (W,); non-finite -> ``-inf``.
+
+        ``log_gain`` (W, M), optional, is added to ``ln G`` at the bins (a
+        phenomenon's transfer, e.g. a hull's wave moment); ``log_gain_nyquist``
+        (W,) to the alias level.
+        """
         w = log_psd_knots.shape[0]
         lam, tmp, g = self._bufs(w)
         o2 = (omega0 * omega0)[:, None]
         c = (gamma * gamma)[:, None] - 2.0 * o2
         o4 = o2 * o2
         np.matmul(log_psd_knots, self.BT, out=g)
+        if log_gain is not None:
+            g += log_gain
         np.exp(g, out=g)
         # |H|^2 = 1 / (w^4 + w^2 (gamma^2 - 2 omega0^2) + omega0^4)
         np.multiply(self.w2, c, out=lam)
@@ -165,7 +172,8 @@ class WhittleKernel:
         np.reciprocal(lam, out=lam)
         lam *= g
         if self.aliases:
-            g_nyq = np.exp(log_psd_knots[:, -1])[:, None]
+            g_nyq = log_psd_knots[:, -1] if log_gain_nyquist is None else log_psd_knots[:, -1] + log_gain_nyquist
+            g_nyq = np.exp(g_nyq)[:, None]
             for k in range(2):
                 np.multiply(self.a2[k], c, out=tmp)
                 tmp += self.a4[k]

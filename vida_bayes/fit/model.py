@@ -49,7 +49,7 @@ class OscillatorModel:
     posterior, shape ``(W,)``, with ``-inf`` for every non-finite value.
     """
 
-    def __init__(self, y, dt: float, card: Card):
+    def __init__(self, y, dt: float, card: Card, phenomenon=None):
         self.y = np.asarray(y, dtype=float)
         self.dt = float(dt)
         self.n = len(self.y)
@@ -63,6 +63,11 @@ class OscillatorModel:
         self.step_sd = card.step_sd * np.sqrt(spacing)
         self.n_knots = card.n_knots
         self.names = list(BASE_NAMES) + [f"log_psd_{k}" for k in range(card.n_knots)]
+        #: optional phenomenon hooks (extra parameters, transfer gain, extra likelihood terms)
+        self.phenomenon = phenomenon
+        self.n_base = len(self.names)
+        if phenomenon is not None:
+            self.names += list(phenomenon.extra_names)
         self.ndim = len(self.names)
         self.kernel = WhittleKernel(self.omega, self.power, self.B, self.dt, self.n)
 
@@ -79,11 +84,23 @@ class OscillatorModel:
             "zeta": gamma / (2 * omega0),
             "f0": omega0 / (2 * np.pi),
             "log_psd_knots": theta[..., 3 : 3 + self.n_knots],
+            **{name: theta[..., self.n_base + i] for i, name in enumerate(self.names[self.n_base :])},
         }
 
-    def pack(self, omega0, gamma, sigma_noise, log_psd_knots) -> np.ndarray:
-        """``theta`` from physical values (inverse of :meth:`unpack`)."""
-        return np.concatenate([[np.log(omega0), np.log(gamma), np.log(sigma_noise)], np.asarray(log_psd_knots, float)])
+    def log_gain(self, theta):
+        """The phenomenon's ``ln`` gain on the force PSD at the bins and at Nyquist, or ``(None, None)``."""
+        if self.phenomenon is None:
+            return None, None
+        return self.phenomenon.log_gain(self, theta)
+
+    def pack(self, omega0, gamma, sigma_noise, log_psd_knots, extra=None) -> np.ndarray:
+        """``theta`` from physical values (inverse of :meth:`unpack`); ``extra`` in sampled coordinates."""
+        if extra is None and self.phenomenon is not None:
+            extra = self.phenomenon.default_extra(self)
+        parts = [[np.log(omega0), np.log(gamma), np.log(sigma_noise)], np.asarray(log_psd_knots, float)]
+        if extra is not None:
+            parts.append(np.asarray(extra, dtype=float))
+        return np.concatenate(parts)
 
     # -- prior -----------------------------------------------------------------
     def log_prior(self, theta) -> np.ndarray:
@@ -100,6 +117,8 @@ class OscillatorModel:
         steps = np.diff(theta[:, 3 : 3 + self.n_knots], axis=1)
         lp -= (0.5 / self.step_sd**2) * np.einsum("ij,ij->i", steps, steps)
         lp -= (self.n_knots - 1) * np.log(self.step_sd * np.sqrt(2 * np.pi))
+        if self.phenomenon is not None:
+            lp = lp + self.phenomenon.log_prior(theta[:, self.n_base :])
         return lp
 
     def sample_prior(self, rng: np.random.Generator, size: int) -> np.ndarray:
@@ -116,6 +135,8 @@ class OscillatorModel:
         steps = rng.normal(0.0, self.step_sd, (size, self.n_knots - 1))
         out[:, 3] = k0
         out[:, 4 : 3 + self.n_knots] = k0[:, None] + np.cumsum(steps, axis=1)
+        if self.phenomenon is not None:
+            out[:, self.n_base :] = self.phenomenon.sample_prior(rng, size)
         return out
 
     # -- likelihood --------------------------------------------------------------
@@ -124,20 +145,29 @@ class OscillatorModel:
         theta = np.atleast_2d(theta)
         p = self.unpack(theta)
         log_psd = p["log_psd_knots"] @ self.B.T
-        return model_spectrum(
-            self.omega, p["omega0"], p["gamma"], p["sigma_noise"], log_psd, p["log_psd_knots"][:, -1], self.dt, self.n
-        )
+        log_nyq = p["log_psd_knots"][:, -1]
+        gain, gain_nyq = self.log_gain(theta)
+        if gain is not None:
+            log_psd, log_nyq = log_psd + gain, log_nyq + gain_nyq
+        return model_spectrum(self.omega, p["omega0"], p["gamma"], p["sigma_noise"], log_psd, log_nyq, self.dt, self.n)
 
     def log_likelihood(self, theta) -> np.ndarray:
         theta = np.atleast_2d(theta)
-        return self.kernel.loglike(
-            np.exp(theta[:, 0]), np.exp(theta[:, 1]), np.exp(theta[:, 2]), theta[:, 3 : 3 + self.n_knots]
+        gain, gain_nyq = self.log_gain(theta)
+        ll = self.kernel.loglike(
+            np.exp(theta[:, 0]), np.exp(theta[:, 1]), np.exp(theta[:, 2]), theta[:, 3 : 3 + self.n_knots], gain, gain_nyq
         )
+        if self.phenomenon is not None:
+            ll = ll + self.phenomenon.extra_loglike(self, theta)
+        return ll
 
     def log_likelihood_reference(self, theta) -> np.ndarray:
         """The same value through the plain, allocating functions (for tests)."""
         lam, _ = self.expected_power(theta)
-        return whittle_loglike(self.power, lam)
+        ll = whittle_loglike(self.power, lam)
+        if self.phenomenon is not None:
+            ll = ll + self.phenomenon.extra_loglike(self, np.atleast_2d(theta))
+        return ll
 
     def __call__(self, theta) -> np.ndarray:
         theta = np.atleast_2d(np.asarray(theta, dtype=float))
@@ -161,6 +191,10 @@ class OscillatorModel:
         """Rough ``ln G`` at the knots: the periodogram divided by ``|H|²``, noise removed."""
         n, dt = self.n, self.dt
         h2 = transfer_power(self.omega, omega0, gamma)
+        if self.phenomenon is not None:
+            gain, _ = self.log_gain(self.pack(omega0, gamma, sigma_noise, np.zeros(self.n_knots))[None])
+            if gain is not None:
+                h2 = h2 * np.exp(gain[0])
         g_n = 2 * dt * sigma_noise**2
         raw = 2 * n * dt * self.power
         g = np.maximum(raw - g_n, 0.05 * raw) / h2

@@ -40,6 +40,34 @@ def posterior_dict(result) -> dict:
     p = result.physical()
     out = {k: p[k] for k in SCALARS}
     out["log_force_psd"] = p["log_psd_knots"]
+    for name in extra_names(result.model):
+        out[name] = np.exp(p["log_" + name]) if ("log_" + name) in p else p[name]
+    return out
+
+
+def extra_names(model) -> list:
+    """The phenomenon's sampled parameters, by physical name (``log_kappa`` -> ``kappa``)."""
+    names = []
+    for name in model.names[model.n_base :]:
+        if name == "x_rest":
+            continue  # already among SCALARS
+        names.append(name[4:] if name.startswith("log_") else name)
+    return names
+
+
+def draw_summary(draws) -> dict:
+    """Summary of independent draws (no chains): ``r_hat`` is ``None``, ``ess_bulk`` from ArviZ on one chain."""
+    import warnings
+
+    import arviz as az
+
+    flat = np.asarray(draws, dtype=float).ravel()
+    flat = flat[np.isfinite(flat)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ess = float(az.ess(flat[None, :], method="bulk")) if flat.size > 3 else float("nan")
+    out = _quantity_summary(flat, float("nan"), ess)
+    out["r_hat"] = None
     return out
 
 

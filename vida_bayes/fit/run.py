@@ -155,6 +155,7 @@ def fit_signal(
     seed: int = 0,
     progress: bool = False,
     rest: RestSpec | None = None,
+    options: dict | None = None,
 ) -> FitResult:
     """Fit one evenly sampled signal.
 
@@ -173,14 +174,23 @@ def fit_signal(
         Show emcee's progress on stderr.
     rest : RestSpec, optional
         Overrides the card's rest-position rule.
+    options : dict, optional
+        Phenomenon options, e.g. ``{"reference_wind": (mean, sd)}`` (m/s).
     """
     t_start = time.perf_counter()
     y = np.asarray(y, dtype=float)
     n = len(y)
     check_record(card, n, dt)
-    model = OscillatorModel(y, dt, card)
-    paper = paper_estimate(y, dt)
     rest = rest or RestSpec.from_card(card)
+    phenomenon = None
+    if card.phenomenon is not None:
+        import copy
+
+        phenomenon = copy.copy(card.phenomenon).bind(y, dt, rest, options or {})
+    elif options and options.get("reference_wind") is not None:
+        raise VidaInputError(f"--reference-wind needs a wind card; '{card.name}' has no wind phenomenon")
+    model = OscillatorModel(y, dt, card, phenomenon=phenomenon)
+    paper = paper_estimate(y, dt)
     result = FitResult(model=model, paper=paper, method=method, seed=seed, rest=rest)
     if method == "paper":
         result.elapsed_s = time.perf_counter() - t_start
@@ -219,7 +229,10 @@ def fit_signal(
     result.theta, result.lp = theta, lp
     result.walkers_used, result.walkers_excluded = good, stuck
     n_chain, n_draw = theta.shape[:2]
-    x_rest = rest.draw(float(np.mean(y)), rng, n_chain * n_draw).reshape(n_chain, n_draw)
+    if "x_rest" in model.names:
+        x_rest = theta[..., model.names.index("x_rest")]
+    else:
+        x_rest = rest.draw(float(np.mean(y)), rng, n_chain * n_draw).reshape(n_chain, n_draw)
     omega0 = np.exp(theta[..., 0])
     result.x_rest = x_rest
     result.force_mean = omega0**2 * (np.mean(y) - x_rest)

@@ -99,6 +99,7 @@ def simulate_oscillator(
     oversample: int = 8,
     rng: np.random.Generator | int | None = None,
     max_warmup_s: float = 4000.0,
+    force_generator=None,
 ) -> SimulatedRecord:
     """Simulate ``y(t) = x(t) + e(t)`` for a randomly forced oscillator.
 
@@ -126,6 +127,11 @@ def simulate_oscillator(
         Fine integration steps per frame.
     rng : Generator or int or None
         Random source (a seed is turned into ``numpy.random.default_rng(seed)``).
+    force_generator : callable, optional
+        ``(m, h, rng) -> (u_fine, series)``: the force on the fine grid (length
+        ``m``, step ``h``, mean included) and a dict of other fine-grid series
+        (e.g. the wind speed) to sample at the frames into ``extra``.  Replaces
+        ``force_psd`` and ``force_mean``.
     """
     if not (omega0 > 0 and gamma > 0 and duration > 0 and fps > 0 and sigma_noise >= 0):
         raise VidaInputError("simulate: omega0, gamma, duration, fps must be > 0 and sigma_noise >= 0")
@@ -136,13 +142,20 @@ def simulate_oscillator(
     m = (n + n_warm_frames) * oversample
     m_fft = spfft.next_fast_len(m, real=True)
     # spectral synthesis of the force on the fine grid: one-sided PSD G -> |coef|^2 = G/(2h)
-    w = rng.standard_normal(m_fft)
-    W = np.fft.rfft(w)
     f = np.fft.rfftfreq(m_fft, d=h)
-    gain = np.sqrt(np.maximum(force_psd(np.maximum(f, 1e-300)), 0.0) / (2.0 * h))
-    gain[0] = 0.0
-    U = W * gain
-    u_fine = np.fft.irfft(U, n=m_fft)[:m]
+    series = {}
+    if force_generator is None:
+        w = rng.standard_normal(m_fft)
+        W = np.fft.rfft(w)
+        gain = np.sqrt(np.maximum(force_psd(np.maximum(f, 1e-300)), 0.0) / (2.0 * h))
+        gain[0] = 0.0
+        U = W * gain
+        u_fine = np.fft.irfft(U, n=m_fft)[:m]
+    else:
+        u_fine, series = force_generator(m_fft, h, rng)
+        force_mean = float(np.mean(u_fine))
+        U = np.fft.rfft(u_fine - force_mean)
+        u_fine = u_fine[:m] - force_mean
     U_bl = U.copy()
     U_bl[f > 0.5 * fps] = 0.0
     u_bl_fine = np.fft.irfft(U_bl, n=m_fft)[:m]
@@ -164,7 +177,8 @@ def simulate_oscillator(
         "force_mean": float(force_mean),
         "x_rest": float(x_rest),
     }
-    return SimulatedRecord(t=t, y=y, x=x, u=u, u_bandlimited=u_bl, params=params)
+    extra = {k: np.asarray(v)[start::oversample][:n] for k, v in series.items()}
+    return SimulatedRecord(t=t, y=y, x=x, u=u, u_bandlimited=u_bl, params=params, extra=extra)
 
 
 def __getattr__(name):

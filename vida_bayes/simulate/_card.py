@@ -83,6 +83,8 @@ def simulate(card="generic_oscillator", duration: float = 60.0, fps: float = 30.
         raise VidaInputError(f"{duration:g} s at {fps:g} fps is only {duration * fps:.0f} samples; simulate at least 64")
     rng = np.random.default_rng(seed)
     theta = None
+    if card.phenomenon is not None:
+        return card.phenomenon.simulate(card, duration, fps, rng, from_prior=from_prior), None
     if from_prior:
         args, theta = truth_from_prior(card, duration, fps, rng)
     else:
@@ -101,11 +103,16 @@ def write_simulation(rec: SimulatedRecord, out, card: Card, seed: int, command=N
     out = Path(out)
     n = len(rec.t)
     with staged_output_dir(out) as stage:
-        write_tracks(stage / "tracks.csv", rec.t, [{"x": rec.y, "y": np.zeros(n)}])
-        write_text_atomic(
-            stage / "truth_force.csv",
-            format_table({"t": rec.t, "u": rec.u, "u_bandlimited": rec.u_bandlimited, "x": rec.x}),
-        )
+        if card.signal == "angle":
+            # a mast: base fixed, top 300 px above it, leaning by the (noisy) angle
+            base_x, base_y, length = 320.0, 400.0, 300.0
+            top = {"x": base_x + length * np.sin(rec.y), "y": base_y - length * np.cos(rec.y)}
+            write_tracks(stage / "tracks.csv", rec.t, [top, {"x": np.full(n, base_x), "y": np.full(n, base_y)}], angle=rec.y)
+        else:
+            write_tracks(stage / "tracks.csv", rec.t, [{"x": rec.y, "y": np.zeros(n)}])
+        cols = {"t": rec.t, "u": rec.u, "u_bandlimited": rec.u_bandlimited, "x": rec.x}
+        cols.update({k: v for k, v in rec.extra.items() if np.ndim(v) == 1 and len(v) == n})
+        write_text_atomic(stage / "truth_force.csv", format_table(cols))
         truth = {
             "card": card.name,
             "seed": int(seed),
@@ -115,7 +122,7 @@ def write_simulation(rec: SimulatedRecord, out, card: Card, seed: int, command=N
             "parameters": rec.params,
             "units": {"omega0": "rad/s", "gamma": "1/s", "f0": "Hz", "sigma_noise": card.signal_units,
                       "force_mean": f"{card.signal_units}/s^2", "x_rest": card.signal_units},
-            "force": {"file": "truth_force.csv", "columns": ["t", "u", "u_bandlimited", "x"]},
+            "force": {"file": "truth_force.csv", "columns": ["t", "u", "u_bandlimited", "x"] + [k for k in rec.extra if k != "theta"]},
         }
         if "theta" in rec.extra:
             truth["theta"] = np.asarray(rec.extra["theta"]).tolist()
