@@ -1,0 +1,248 @@
+"""``vida synth`` as a function: posterior draws of a phenomenon -> trajectories and clips of a synthetic scene."""
+from __future__ import annotations
+
+import contextlib
+import platform
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .. import __version__
+from .._errors import VidaInputError
+from .._io import atomic_path, staged_output_dir, write_json_atomic, write_text_atomic
+from ._card import load_scene_card
+from ._check import fig10_check, plot_fig10
+from ._fit import read_fit, select_draws
+from .scenes import SCENES, Drive
+
+_VAR = {"wind": "wind_speed", "waves": "eta"}
+
+
+def _probe_video(path, fit, fps):
+    """Open ``--video`` and check it covers the fit's frames at the fit's rate; returns (w, h, fps, offset, count)."""
+    import cv2
+
+    path = Path(path)
+    if not path.is_file():
+        raise VidaInputError(f"--video: '{path}' not found")
+    cap = cv2.VideoCapture(str(path))
+    try:
+        if not cap.isOpened():
+            raise VidaInputError(f"--video: '{path}' cannot be decoded by OpenCV")
+        v_fps = float(cap.get(cv2.CAP_PROP_FPS) or 0.0)
+        count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+        w, h = int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)), int(cap.get(cv2.CAP_PROP_FRAME_HEIGHT))
+    finally:
+        cap.release()
+    if not (v_fps > 0 and w > 0 and h > 0):
+        raise VidaInputError(f"--video: '{path}' reports no frame rate or size")
+    if abs(v_fps - fit.fps) > 1e-3 * fit.fps:
+        raise VidaInputError(f"--video: '{path}' runs at {v_fps:.4g} fps but the fit is at {fit.fps:.4g} fps; give the video the fit was tracked from")
+    if fps is not None and abs(fps - v_fps) > 1e-3 * v_fps:
+        raise VidaInputError(f"--fps {fps:g} differs from the video's {v_fps:.4g} fps; leave --fps out with --video")
+    offset = int(round(fit.t_start * v_fps))
+    if count > 0 and offset + fit.n > count:
+        raise VidaInputError(
+            f"--video: '{path}' has {count} frames but the fit covers frames {offset}..{offset + fit.n - 1} "
+            f"({fit.n} samples from t = {fit.t_start:g} s); give the video the fit was tracked from"
+        )
+    return w, h, v_fps, offset, count
+
+
+def _frames(video, offset, n, size, background):
+    """Yield ``n`` BGR frames: the video's from ``offset`` on (streamed), or a plain background."""
+    if video is None:
+        w, h = size
+        plain = np.empty((h, w, 3), dtype=np.uint8)
+        plain[:] = background
+        for _ in range(n):
+            yield plain.copy()
+        return
+    import cv2
+
+    cap = cv2.VideoCapture(str(video))
+    try:
+        for i in range(offset + n):
+            ok, frame = cap.read()
+            if not ok:
+                raise VidaInputError(f"--video: '{video}' ended after {i} frames; the fit needs {offset + n}")
+            if i >= offset:
+                yield frame
+    finally:
+        cap.release()
+
+
+def write_trajectories(path, traj: dict, scene, t_abs, idx, attrs) -> None:
+    """``trajectories.nc``: every variable (draw, frame[, object]) with units, engine h5netcdf."""
+    import xarray as xr
+
+    odim = scene.objects or "particle"
+    data = {}
+    for name, v in traj.items():
+        dims = ("draw", "frame", odim) if v.per_object else ("draw", "frame")
+        data[name] = (dims, v.values, {"units": v.units, "long_name": v.doc})
+    ds = xr.Dataset(
+        data,
+        coords={"t": (("frame",), t_abs, {"units": "s"}), "draw": np.arange(len(idx)),
+                "phenomenon_draw": (("draw",), np.asarray(idx), {"long_name": "index into phenomenon.nc draws"})},
+        attrs=attrs,
+    )
+    with atomic_path(path) as tmp:
+        ds.to_netcdf(str(tmp), engine="h5netcdf")
+
+
+def draw_csv(traj: dict, scene, t_abs, d: int) -> str:
+    """One draw's trajectory as CSV text: ``t`` then ``<var><i>`` per object for the scene's ``csv_vars``."""
+    cols, names = [np.asarray(t_abs)], ["t"]
+    for name in scene.csv_vars:
+        v = traj[name].values[d]
+        for i in range(v.shape[1]):
+            cols.append(v[:, i])
+            names.append(f"{name}{i}")
+    for name, v in traj.items():
+        if not v.per_object:
+            cols.append(v.values[d])
+            names.append(name)
+    table = np.column_stack(cols)
+    body = "\n".join(",".join(f"{x:.7g}" for x in row) for row in table)
+    return ",".join(names) + "\n" + body + "\n"
+
+
+def _render(stage: Path, scene, traj, frames, n_frames, fps, size, alpha, label, idx, progress):
+    import cv2
+    from tqdm import tqdm
+
+    n_draws = len(idx)
+    names = [f"draw_{k}.mp4" for k in range(n_draws)] + ["ensemble.mp4"]
+    fourcc = cv2.VideoWriter_fourcc(*"mp4v")
+    with contextlib.ExitStack() as stack:
+        tmps = [stack.enter_context(atomic_path(stage / nm)) for nm in names]
+        writers = []
+        try:
+            for tmp in tmps:
+                wr = cv2.VideoWriter(str(tmp), fourcc, float(fps), size)
+                if not wr.isOpened():
+                    raise VidaInputError("OpenCV cannot open an MP4 ('mp4v') writer here; check the OpenCV build")
+                writers.append(wr)
+            font = cv2.FONT_HERSHEY_SIMPLEX
+            for f, base in enumerate(tqdm(frames, total=n_frames, desc=f"vida synth {scene.name}", unit="frame",
+                                          file=sys.stderr, disable=not progress)):
+                ens = base.copy()
+                for d in range(n_draws):
+                    img = base.copy()
+                    scene.draw(img, traj, d, f)
+                    if label:
+                        cv2.putText(img, f"draw {d} (posterior #{idx[d]})", (8, 18), font, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
+                    writers[d].write(img)
+                    layer = ens.copy()
+                    scene.draw(layer, traj, d, f)
+                    cv2.addWeighted(layer, alpha, ens, 1 - alpha, 0, dst=ens)
+                if label:
+                    cv2.putText(ens, f"ensemble of {n_draws} draws", (8, 18), font, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
+                writers[-1].write(ens)
+        finally:
+            for wr in writers:
+                wr.release()
+    return names
+
+
+def _spread(traj, scene) -> dict:
+    """Spread across draws of the scene's primary variable: per object, the median over frames of the sd across draws."""
+    v = traj[scene.primary]
+    sd = np.std(np.asarray(v.values, dtype=float), axis=0, ddof=1) if v.values.shape[0] > 1 else np.zeros(v.values.shape[1:])
+    return {"variable": scene.primary, "units": v.units,
+            "sd_across_draws_median_over_frames": np.median(sd, axis=0).tolist(),
+            "sd_across_draws_max_over_frames": np.max(sd, axis=0).tolist()}
+
+
+def synth(fit_dir, out, *, scene: str = "shrub", draws: int = 20, scene_card=None, video=None, seed: int = 0,
+          fps: float | None = None, progress: bool = False, command=None) -> dict:
+    """Drive a synthetic scene with posterior draws of a fit's phenomenon and write the batch.
+
+    Parameters
+    ----------
+    fit_dir : path
+        Fit folder with a wind (shrub, snow) or wave (boats) phenomenon.
+    out : path
+        Folder to write: ``trajectories.nc``, ``draw_<k>.csv``, ``draw_<k>.mp4``,
+        ``ensemble.mp4``, ``synth_summary.json`` (and ``fig10_check.png`` for wind).
+    scene : {"shrub", "snow", "boats"}
+    draws : int
+        Posterior draws to animate (at most the number in ``phenomenon.nc``).
+    scene_card : path, optional
+        TOML over the defaults in ``models/scenes/<scene>.toml``.
+    video : path, optional
+        Source video to composite over (the one the fit was tracked from).
+    seed : int
+        Chooses the draws and the scene's own randomness; same seed, same output.
+    fps : float, optional
+        Output frame rate without ``--video`` (default the fit's).
+
+    Returns
+    -------
+    dict
+        The contents of ``synth_summary.json``.
+    """
+    if scene not in SCENES:
+        raise VidaInputError(f"--scene: unknown scene {scene!r}; choose one of {', '.join(SCENES)}")
+    cls = SCENES[scene]
+    card = load_scene_card(cls, scene_card)
+    fit = read_fit(fit_dir, cls.needs)
+    idx = select_draws(fit.n_draws, int(draws), seed)
+    if fps is not None and not fps > 0:
+        raise VidaInputError(f"--fps must be > 0, got {fps:g}")
+    if video is not None:
+        w, h, fps_out, offset, _ = _probe_video(video, fit, fps)
+    else:
+        w, h, offset = card["render"]["width"], card["render"]["height"], 0
+        fps_out = float(fps) if fps is not None else fit.fps
+    n_frames = fit.n if video is not None else int(round(fit.n * fit.dt * fps_out))
+    t_frames = np.arange(n_frames) / fps_out
+    ph = fit.phenomenon
+    attrs = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in ph.attrs.items()}
+    obj = cls(card)
+    drive = Drive(series=np.asarray(ph[_VAR[fit.kind]].values, dtype=float)[idx], dt=fit.dt, attrs=attrs,
+                  t_frames=t_frames, width=w, height=h, rng=np.random.default_rng([int(seed), 12]))
+    traj = obj.simulate(drive)
+    t_abs = fit.t_start + t_frames
+    check = fig10_check(fit, idx) if fit.kind == "wind" else {"available": False, "reason": "the Fig. 10 check is for wind fits"}
+    summary = {
+        "tool": "vida_bayes",
+        "scene": scene,
+        "fit_dir": str(Path(fit_dir)),
+        "phenomenon": fit.kind,
+        "seed": int(seed),
+        "n_draws": int(len(idx)),
+        "phenomenon_draws": idx.tolist(),
+        "fps": fps_out,
+        "n_frames": int(n_frames),
+        "frame_size": [int(w), int(h)],
+        "t_start": fit.t_start,
+        "video": {"path": str(video), "first_frame": offset} if video is not None else None,
+        "scene_card": {k: v for k, v in card.items()},
+        "spread": _spread(traj, obj),
+        "fig10_check": {k: v for k, v in check.items() if k != "_series"},
+        "files": {},
+        "provenance": {"command": " ".join(command) if command else None, "vida_bayes": __version__,
+                       "python": platform.python_version(), "numpy": np.__version__},
+    }
+    label = card["render"]["label"]
+    background = tuple(int(c) for c in card["render"]["background"][::-1])
+    with staged_output_dir(out) as stage:
+        nc_attrs = {"scene": scene, "seed": int(seed), "fit_dir": str(Path(fit_dir)), "phenomenon": fit.kind,
+                    "fps": fps_out, "tool": "vida_bayes"}
+        write_trajectories(stage / "trajectories.nc", traj, obj, t_abs, idx, nc_attrs)
+        csvs = []
+        for d in range(len(idx)):
+            write_text_atomic(stage / f"draw_{d}.csv", draw_csv(traj, obj, t_abs, d))
+            csvs.append(f"draw_{d}.csv")
+        frames = _frames(video, offset, n_frames, (w, h), background)
+        clips = _render(stage, obj, traj, frames, n_frames, fps_out, (w, h), card["render"]["ensemble_alpha"],
+                        label, idx, progress)
+        summary["files"] = {"trajectories": "trajectories.nc", "csv": csvs, "clips": clips}
+        if check.get("available"):
+            plot_fig10(check, stage / "fig10_check.png", fit.summary.get("model", {}).get("signal_units", "px"))
+            summary["files"]["fig10_check"] = "fig10_check.png"
+        write_json_atomic(stage / "synth_summary.json", summary)
+    return summary

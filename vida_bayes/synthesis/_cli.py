@@ -1,0 +1,39 @@
+"""``vida synth``: argument parser and runner."""
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "synth",
+        help="drive a synthetic shrub, snow or boats with posterior draws of the fit's wind or waves",
+        description="Drive a synthetic scene with posterior draws of the fit's phenomenon (wind for shrub and "
+        "snow, waves for boats), each object with its own physics from the scene card. Writes trajectories.nc, "
+        "draw_<k>.csv and draw_<k>.mp4 per draw, ensemble.mp4 (all draws overlaid), synth_summary.json and, "
+        "for wind, fig10_check.png (the observed tree re-driven by its posterior wind, as in the paper's Fig. 10).",
+    )
+    p.add_argument("fit_dir", metavar="FIT_DIR", help="fit folder written by 'vida fit' (with a phenomenon)")
+    p.add_argument("--scene", required=True, choices=("shrub", "snow", "boats"), help="synthetic scene")
+    p.add_argument("--scene-card", default=None, metavar="FILE",
+                   help="TOML over the scene's defaults in models/scenes/<scene>.toml (every key checked)")
+    p.add_argument("--draws", type=int, default=20, metavar="N", help="posterior draws to animate (default 20)")
+    p.add_argument("--video", default=None, metavar="SOURCE",
+                   help="composite over this video (the one the fit was tracked from: same rate, covering the fit)")
+    p.add_argument("--seed", type=int, default=0, help="random seed: draw selection and scene randomness (default 0)")
+    p.add_argument("--fps", type=float, default=None, help="output frame rate without --video (default the fit's)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--out", required=True, metavar="DIR", help="folder to write")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ._api import synth
+
+    s = synth(args.fit_dir, args.out, scene=args.scene, draws=args.draws, scene_card=args.scene_card,
+              video=args.video, seed=args.seed, fps=args.fps, progress=not args.no_progress, command=args._argv)
+    print(f"{s['scene']}: {s['n_draws']} draws x {s['n_frames']} frames at {s['fps']:.4g} fps, "
+          f"{s['frame_size'][0]}x{s['frame_size'][1]} px")
+    chk = s["fig10_check"]
+    if chk.get("available"):
+        print(f"Fig. 10 check: correlation {chk['correlation']:.3f} between the re-driven tree (median) and the observed one")
+    print(f"wrote {args.out}/trajectories.nc, draw_<k>.csv, draw_<k>.mp4, ensemble.mp4, synth_summary.json")
+    return 0
