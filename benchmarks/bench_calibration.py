@@ -3,7 +3,7 @@
 Each configuration runs the same batch (same seeds, so the same work) into a
 fresh folder, on a ``LocalCluster(n_workers=W, threads_per_worker=1,
 processes=True)`` started before the clock; the wall time covers submitting,
-fitting and writing the records and the report.  The records of the two
+fitting and writing the records (the report, written afterwards, is timed apart).  The records of the two
 configurations are also compared (they must be identical).
 
 Usage::
@@ -64,14 +64,22 @@ def main(argv=None) -> int:
         with LocalCluster(n_workers=w, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
             t0 = time.perf_counter()
             s = run_calibration(card, args.sims, out, seed=args.seed, duration=duration, fps=fps,
-                                dask=cluster.scheduler_address, progress=False)
+                                dask=cluster.scheduler_address, progress=False, report=False)
             wall = time.perf_counter() - t0
+        from vida_bayes.calibration._report import write_report
+        from vida_bayes.calibration._runner import run_config
+        from vida_bayes.cards import load_card
+
+        c = load_card(card)
+        t1 = time.perf_counter()
+        s = write_report(out, c, run_config(c, args.seed, duration, fps), args.sims, {"command": "bench"})
+        report_s = time.perf_counter() - t1
         ranks[w] = _ranks(out)
         row = {"workers": w, "sims": args.sims, "wall_s": wall, "sims_per_min": 60.0 * args.sims / wall,
-               "mean_sim_s": s["provenance"]["mean_simulation_s"], "n_failed": s["n_failed"]}
+               "mean_sim_s": s["provenance"]["mean_simulation_s"], "n_failed": s["n_failed"], "report_s": report_s}
         results.append(row)
         print(f"{w} worker(s): {args.sims} sims in {wall:.1f} s = {row['sims_per_min']:.2f} sims/min "
-              f"(mean {row['mean_sim_s']:.1f} s per simulation)", flush=True)
+              f"(mean {row['mean_sim_s']:.1f} s per simulation; report afterwards {report_s:.1f} s)", flush=True)
     base = results[0]["sims_per_min"]
     for r in results:
         r["speedup_vs_first"] = r["sims_per_min"] / base

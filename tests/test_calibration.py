@@ -184,8 +184,11 @@ def test_dask_local_cluster_gives_the_same_ranks(card_path, sbc_ok, tmp_path):
 def test_resume_runs_only_the_missing_simulations(card_path, sbc_ok, tmp_path):
     out_pool, _ = sbc_ok
     out = tmp_path / "resume"
-    s3 = run_calibration(card_path, 3, out, seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False)
-    assert s3["n_new"] == 3 and s3["n_simulations"] == 3
+    # a run stopped after 3 simulations: the pool run's first three records (saves 3 fits)
+    (out / "sims").mkdir(parents=True)
+    shutil.copy(out_pool / "run.json", out / "run.json")
+    for i in range(3):
+        shutil.copy(out_pool / "sims" / f"sim_{i:05d}.json", out / "sims")
     stamps = {p.name: p.stat().st_mtime_ns for p in (out / "sims").glob("*.json")}
     s5 = run_calibration(card_path, 5, out, seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False)
     assert s5["n_new"] == 2 and s5["n_simulations"] == 5
