@@ -8,7 +8,7 @@ def register(sub) -> None:
         help="simulation-based calibration of a model card (SBC ranks and interval coverage)",
         description="Draw parameters from the card's prior, simulate in the time domain, fit each simulation as "
         "`vida fit` does, and report the ranks of the truths among posterior draws (uniformity tests, "
-        "ECDF plots) and the coverage of central 50/80/90/95 %% intervals. Each finished simulation is "
+        "ECDF plots) and the coverage of central 50/80/90/95 % intervals. Each finished simulation is "
         "saved under OUT/sims/; rerunning with the same --out continues the run.",
     )
     p.add_argument("--model", required=True, help="model card: a name in models/ or a TOML path")
