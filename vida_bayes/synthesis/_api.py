@@ -207,6 +207,15 @@ def synth(fit_dir, out, *, scene: str = "shrub", draws: int = 20, scene_card=Non
     traj = obj.simulate(drive)
     t_abs = fit.t_start + t_frames
     check = fig10_check(fit, idx) if fit.kind == "wind" else {"available": False, "reason": "the Fig. 10 check is for wind fits"}
+    warnings = []
+    if check.get("available") and check["correlation"] < 0.8:
+        clip = check.get("fraction_force_below_zero")
+        warnings.append(
+            f"Fig. 10 check: the observed tree re-driven by its posterior wind correlates only {check['correlation']:.2f} "
+            "with its observed motion"
+            + (f"; {100 * clip:.0f}% of the force samples are negative, which V = sqrt(max(u, 0)/kappa) cannot represent "
+               "(check the fit's rest position / mean force and its convergence)" if clip and clip > 0.05 else "")
+        )
     summary = {
         "tool": "vida_bayes",
         "scene": scene,
@@ -223,6 +232,7 @@ def synth(fit_dir, out, *, scene: str = "shrub", draws: int = 20, scene_card=Non
         "scene_card": {k: v for k, v in card.items()},
         "spread": _spread(traj, obj),
         "fig10_check": {k: v for k, v in check.items() if k != "_series"},
+        "warnings": warnings,
         "files": {},
         "provenance": {"command": " ".join(command) if command else None, "vida_bayes": __version__,
                        "python": platform.python_version(), "numpy": np.__version__},

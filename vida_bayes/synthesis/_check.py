@@ -35,6 +35,9 @@ def fig10_check(fit: FitInputs, idx: np.ndarray) -> dict:
     med = np.median(xc, axis=0)
     lo, hi = np.percentile(xc, [5, 95], axis=0)
     y = fit.y_obs - fit.y_obs.mean()
+    clipped = None
+    if fit.force is not None and "u" in fit.force and fit.force.sizes["draw"] == ph.sizes["draw"]:
+        clipped = float(np.mean(np.asarray(fit.force["u"].values)[idx] < 0))
     r = float(np.corrcoef(med, y)[0, 1])
     per_draw = [float(np.corrcoef(xd, y)[0, 1]) for xd in xc]
     return {
@@ -45,6 +48,7 @@ def fig10_check(fit: FitInputs, idx: np.ndarray) -> dict:
         "band_coverage_of_observed": float(np.mean((y >= lo) & (y <= hi))),
         "n_draws": int(len(idx)),
         "pairing": how,
+        "fraction_force_below_zero": clipped,
         "note": "means removed from both (the rest position is not part of the check); "
                 "the observed signal includes tracking noise",
         "_series": {"t": fit.t_start + np.arange(fit.n) * fit.dt, "y": y, "median": med, "lo": lo, "hi": hi},

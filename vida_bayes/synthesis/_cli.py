@@ -35,5 +35,7 @@ def run(args) -> int:
     chk = s["fig10_check"]
     if chk.get("available"):
         print(f"Fig. 10 check: correlation {chk['correlation']:.3f} between the re-driven tree (median) and the observed one")
+    for w in s["warnings"]:
+        print(f"  warning: {w}")
     print(f"wrote {args.out}/trajectories.nc, draw_<k>.csv, draw_<k>.mp4, ensemble.mp4, synth_summary.json")
     return 0

@@ -98,6 +98,13 @@ def read_fit(fit_dir, need: str) -> FitInputs:
         raise VidaInputError(f"'{sfile}' is not valid JSON ({exc.msg}); rerun 'vida fit'") from None
     if summary.get("tool") != "vida_bayes":
         raise VidaInputError(f"'{sfile}' was not written by vida_bayes; give the --out folder of 'vida fit'")
+    from ..fit.results import FORMAT_VERSION
+
+    version = summary.get("format_version")
+    if not isinstance(version, int) or version > FORMAT_VERSION:
+        raise VidaInputError(
+            f"'{path}' has fit format version {version!r}, which this vida_bayes does not understand ({FORMAT_VERSION}); upgrade vida_bayes or rerun 'vida fit'"
+        )
     try:
         inp = summary["input"]
         n, dt = int(inp["n_samples"]), float(inp["dt"])
