@@ -179,7 +179,7 @@ def spread_check(fit_dir: Path) -> str:
     rows = ["| branch | median sd across draws (mm) | median relative sd difference | max abs trajectory difference (mm) |", "|---|---|---|---|"]
     for b in range(nb):
         rows.append(f"| {b} | {1e3 * np.median(sd_r[:, b]):.2f} | {rel[b]:.2e} | {1e3 * np.max(np.abs(ours[..., b] - ref[..., b])):.3f} |")
-    rows += ["", f"20 draws, 40-s-equivalent record of the fit. Exact FOH discretisation: {t_ours:.2f} s; solve_ivp: {t_ref:.1f} s. "
+    rows += ["", f"20 draws of the 60-s fit. Exact FOH discretisation: {t_ours:.2f} s; solve_ivp: {t_ref:.1f} s. "
              f"The sampling error of an sd from 20 draws is ~16 %; the two integrations agree far inside it."]
     return "\n".join(rows)
 
