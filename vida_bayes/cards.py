@@ -19,10 +19,10 @@ from .priors import Prior, parse_prior
 #: Folder of the cards shipped with the project.
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 
-_TOP_KEYS = {"card", "prior", "force_spectrum", "rest", "sampler", "simulate", "phenomenon"}
+_TOP_KEYS = {"card", "prior", "force_spectrum", "rest", "sampler", "simulate", "phenomenon", "likelihood"}
 _CARD_KEYS = {"name", "description", "signal", "signal_units"}
 _PRIOR_KEYS = {"omega0", "zeta", "gamma", "sigma_noise"}
-_SPECTRUM_KEYS = {"kind", "n_knots", "min_spacing_octaves", "level", "step_sd"}
+_SPECTRUM_KEYS = {"kind", "n_knots", "min_spacing_octaves", "level", "step_sd", "band_hz"}
 _REST_KEYS = {"kind", "prior"}
 _SAMPLER_DEFAULTS = {
     "n_walkers": 24,
@@ -98,6 +98,8 @@ class Card:
     path: Path | None = None
     raw: dict = field(default_factory=dict)
     phenomenon: object = None
+    band_hz: list | None = None
+    likelihood: str = "tapered_whittle"
 
     def lowest_frequency_hz(self) -> float:
         """Lowest natural frequency the prior allows (Hz)."""
@@ -207,6 +209,17 @@ def card_from_dict(raw: dict, path: Path | None = None) -> Card:
     if not level_prior.log_scale:
         raise VidaInputError("force_spectrum.level: the PSD level is positive; use loguniform or lognormal")
     step_sd = _number(spec, "step_sd", "force_spectrum", 1.5, positive=True)
+    band_hz = spec.get("band_hz")
+    if band_hz is not None:
+        ok = isinstance(band_hz, list) and len(band_hz) == 2 and all(isinstance(v, (int, float)) for v in band_hz)
+        if not ok or not 0 < band_hz[0] < band_hz[1]:
+            raise VidaInputError(f"force_spectrum.band_hz: expected [LOW, HIGH] in Hz with 0 < LOW < HIGH, got {band_hz!r}")
+
+    lik = raw.get("likelihood", {})
+    _check_keys(lik, {"kind"}, "likelihood")
+    likelihood = lik.get("kind", "tapered_whittle")
+    if likelihood not in ("tapered_whittle", "debiased_whittle"):
+        raise VidaInputError(f"likelihood.kind: 'tapered_whittle' or 'debiased_whittle', got {likelihood!r}")
 
     rest = raw.get("rest", {})
     _check_keys(rest, _REST_KEYS, "rest")
@@ -264,4 +277,6 @@ def card_from_dict(raw: dict, path: Path | None = None) -> Card:
         path=path,
         raw=raw,
         phenomenon=phenomenon,
+        band_hz=band_hz,
+        likelihood=likelihood,
     )

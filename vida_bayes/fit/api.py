@@ -168,7 +168,8 @@ def write_phenomenon(result: FitResult, path, idx, theta, force, t, seed: int = 
     info = {"kind": phen.kind, "file": path.name, "n_draws": int(len(idx)), "units": units,
             "note": "summaries from independent posterior draws: r_hat is not defined, ess_bulk counts the draws"}
     if phen.kind == "waves":
-        info.update({"axis": phen.axis, "wave_direction_deg": attrs["wave_direction_deg"]})
+        info.update({"axis": phen.axis, "wave_direction_deg": attrs["wave_direction_deg"],
+                     "visible_band_hz": phen.visible_band_hz})
     return info, params
 
 

@@ -189,3 +189,48 @@ class WhittleKernel:
             lam += tmp
             ll = -lam.sum(axis=1)
         return np.where(np.isfinite(ll), ll, -np.inf)
+
+
+class DebiasedKernel:
+    """The debiased Whittle likelihood (Sykulski et al. 2019) for the tapered periodogram.
+
+    The expected tapered periodogram is computed exactly (up to the sampling
+    of the spectrum on a grid twice as fine as the DFT's) from the
+    autocovariance: with ``a(tau) = sum_t w_t w_{t+tau}``,
+
+        E|Z(nu)|² = (1/N²) sum_tau a(tau) c(tau) e^{-2 pi i nu tau / N},
+
+    ``c = irfft(S)`` of the two-sided model spectrum (aliases included).  This
+    takes leakage into account, which the plain approximation cannot when the
+    spectrum falls by many decades (a wave spectrum's cut-off below its
+    peak, a hull's zero): there the leaked power is far above the model's.
+    Cost: two FFTs of length 2N per walker.
+    """
+
+    def __init__(self, omega, power, B_fine, freq_fine, dt: float, n: int, fraction: float = TAPER_FRACTION):
+        self.power = np.asarray(power, dtype=float)
+        self.n, self.dt = n, dt
+        self.freq_fine = freq_fine  # 0 .. Nyquist in steps of 1/(2 N T)
+        self.w_fine = 2 * np.pi * freq_fine
+        self.B_fine = B_fine
+        w = taper(n, fraction)
+        a = np.correlate(w, w, mode="full")  # lags -(N-1)..(N-1)
+        circ = np.zeros(2 * n)
+        circ[:n] = a[n - 1 :]
+        circ[n + 1 :] = a[: n - 1]
+        self.a_circ = circ
+        self.bins = 2 * np.arange(1, n // 2)
+
+    def expected(self, omega0, gamma, sigma_noise, log_psd_fine, log_nyq):
+        """Expected tapered periodogram at the analysis bins, (W, M)."""
+        o2 = (omega0 * omega0)[:, None]
+        g2 = (gamma * gamma)[:, None]
+        w2 = self.w_fine**2
+        s = np.exp(log_psd_fine) / ((o2 - w2) ** 2 + g2 * w2)
+        ws = 2 * np.pi / self.dt
+        for sign in (-1.0, 1.0):
+            wa2 = (self.w_fine + sign * ws) ** 2
+            s = s + np.exp(log_nyq)[:, None] / ((o2 - wa2) ** 2 + g2 * wa2)
+        c = np.fft.irfft(s / 2.0, n=2 * self.n, axis=1) / self.dt  # two-sided S = G/2
+        e = np.fft.rfft(c * self.a_circ, axis=1).real / self.n**2
+        return e[:, self.bins] + (sigma_noise**2 / self.n)[:, None]

@@ -17,7 +17,7 @@ import numpy as np
 from ..cards import Card
 from ..oscillator import transfer_power
 from ..spectral import analysis_bins
-from .likelihood import WhittleKernel, model_spectrum, tapered_power, whittle_loglike
+from .likelihood import DebiasedKernel, WhittleKernel, model_spectrum, tapered_power, whittle_loglike
 from .spectrum import interpolation_matrix, knot_frequencies
 
 BASE_NAMES = ("log_omega0", "log_gamma", "log_sigma_noise")
@@ -57,7 +57,7 @@ class OscillatorModel:
         self.spectrum = analysis_bins(self.y, self.dt)
         self.omega = self.spectrum.omega
         self.power = tapered_power(self.y)
-        self.knots_hz = knot_frequencies(self.n, self.dt, card.n_knots, card.min_spacing_octaves)
+        self.knots_hz = knot_frequencies(self.n, self.dt, card.n_knots, card.min_spacing_octaves, card.band_hz)
         self.B = interpolation_matrix(self.knots_hz, self.spectrum.freq)
         spacing = np.log2(self.knots_hz[-1] / self.knots_hz[0]) / (card.n_knots - 1)
         self.step_sd = card.step_sd * np.sqrt(spacing)
@@ -70,6 +70,14 @@ class OscillatorModel:
             self.names += list(phenomenon.extra_names)
         self.ndim = len(self.names)
         self.kernel = WhittleKernel(self.omega, self.power, self.B, self.dt, self.n)
+        self.debiased = None
+        if card.likelihood == "debiased_whittle":
+            freq_fine = np.arange(self.n + 1) / (2 * self.n * self.dt)
+            freq_fine[0] = freq_fine[1] / 2  # the DC sample of the spectrum (finite)
+            self._omega_fine = 2 * np.pi * freq_fine
+            self.debiased = DebiasedKernel(
+                self.omega, self.power, interpolation_matrix(self.knots_hz, freq_fine), freq_fine, self.dt, self.n
+            )
 
     # -- unpacking -------------------------------------------------------------
     def unpack(self, theta) -> dict:
@@ -143,6 +151,10 @@ class OscillatorModel:
     def expected_power(self, theta):
         """``(lambda, force_part)`` of the tapered periodogram, each (W, M)."""
         theta = np.atleast_2d(theta)
+        if self.debiased is not None:
+            lam = self._debiased_expected(theta)
+            noise = (np.exp(theta[:, 2]) ** 2 / self.n)[:, None]
+            return lam, lam - noise
         p = self.unpack(theta)
         log_psd = p["log_psd_knots"] @ self.B.T
         log_nyq = p["log_psd_knots"][:, -1]
@@ -151,8 +163,24 @@ class OscillatorModel:
             log_psd, log_nyq = log_psd + gain, log_nyq + gain_nyq
         return model_spectrum(self.omega, p["omega0"], p["gamma"], p["sigma_noise"], log_psd, log_nyq, self.dt, self.n)
 
+    def _debiased_expected(self, theta):
+        p = self.unpack(theta)
+        log_fine = p["log_psd_knots"] @ self.debiased.B_fine.T
+        log_nyq = p["log_psd_knots"][:, -1]
+        if self.phenomenon is not None:
+            gain, gain_nyq = self.phenomenon.log_gain(self, theta, omega=self._omega_fine)
+            if gain is not None:
+                log_fine, log_nyq = log_fine + gain, log_nyq + gain_nyq
+        return self.debiased.expected(p["omega0"], p["gamma"], p["sigma_noise"], log_fine, log_nyq)
+
     def log_likelihood(self, theta) -> np.ndarray:
         theta = np.atleast_2d(theta)
+        if self.debiased is not None:
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                ll = whittle_loglike(self.power, self._debiased_expected(theta))
+            if self.phenomenon is not None:
+                ll = ll + self.phenomenon.extra_loglike(self, theta)
+            return ll
         gain, gain_nyq = self.log_gain(theta)
         ll = self.kernel.loglike(
             np.exp(theta[:, 0]), np.exp(theta[:, 1]), np.exp(theta[:, 2]), theta[:, 3 : 3 + self.n_knots], gain, gain_nyq
@@ -163,6 +191,8 @@ class OscillatorModel:
 
     def log_likelihood_reference(self, theta) -> np.ndarray:
         """The same value through the plain, allocating functions (for tests)."""
+        if self.debiased is not None:
+            return self.log_likelihood(theta)
         lam, _ = self.expected_power(theta)
         ll = whittle_loglike(self.power, lam)
         if self.phenomenon is not None:
@@ -189,6 +219,8 @@ class OscillatorModel:
     # -- starting points -----------------------------------------------------------
     def knots_from_data(self, omega0: float, gamma: float, sigma_noise: float) -> np.ndarray:
         """Rough ``ln G`` at the knots: the periodogram divided by ``|H|²``, noise removed."""
+        if self.phenomenon is not None and getattr(self.phenomenon, "spectrum", "free") != "free":
+            return np.zeros(self.n_knots)  # the knots are a correction factor on a parametric spectrum
         n, dt = self.n, self.dt
         h2 = transfer_power(self.omega, omega0, gamma)
         if self.phenomenon is not None:
@@ -205,7 +237,11 @@ class OscillatorModel:
             sel = np.abs(lf - c) <= half
             if not np.any(sel):
                 sel = np.argsort(np.abs(lf - c))[:3]
-            out[k] = np.log(np.mean(g[sel]) + 1e-300)
+            vals = g[sel][np.isfinite(g[sel])]
+            out[k] = np.log(np.mean(vals) + 1e-300) if vals.size else np.nan
+        if not np.all(np.isfinite(out)):
+            fill = np.nanmedian(out) if np.any(np.isfinite(out)) else 0.0
+            out = np.where(np.isfinite(out), out, fill)
         lo, hi = self.card.level_prior.bounds()
         if lo is not None:
             out[0] = np.clip(out[0], lo + 1e-6, hi - 1e-6)

@@ -41,7 +41,8 @@ def posterior_dict(result) -> dict:
     out = {k: p[k] for k in SCALARS}
     out["log_force_psd"] = p["log_psd_knots"]
     for name in extra_names(result.model):
-        out[name] = np.exp(p["log_" + name]) if ("log_" + name) in p else p[name]
+        raw = name.replace("jonswap_", "")
+        out[name] = np.exp(p["log_" + raw]) if ("log_" + raw) in p else p[raw]
     return out
 
 
@@ -52,7 +53,7 @@ def extra_names(model) -> list:
         if name == "x_rest":
             continue  # already among SCALARS
         names.append(name[4:] if name.startswith("log_") else name)
-    return names
+    return [("jonswap_" + n if n in ("hs", "tp") else n) for n in names]
 
 
 def draw_summary(draws) -> dict:

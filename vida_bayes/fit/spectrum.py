@@ -16,9 +16,13 @@ import numpy as np
 from .._errors import VidaInputError
 
 
-def knot_frequencies(n: int, dt: float, n_knots: int, min_spacing_octaves: float = 1.0 / 3.0) -> np.ndarray:
-    """Log-spaced knot frequencies (Hz) over ``[1/(N T), 1/(2 T)]``."""
+def knot_frequencies(n: int, dt: float, n_knots: int, min_spacing_octaves: float = 1.0 / 3.0, band_hz=None) -> np.ndarray:
+    """Log-spaced knot frequencies (Hz) over ``[1/(N T), 1/(2 T)]``, or over ``band_hz`` clipped to it."""
     f_lo, f_hi = 1.0 / (n * dt), 0.5 / dt
+    if band_hz is not None:
+        f_lo, f_hi = max(f_lo, float(band_hz[0])), min(f_hi, float(band_hz[1]))
+        if not f_hi > f_lo:
+            raise VidaInputError(f"force_spectrum.band_hz {list(band_hz)} does not overlap this record's band [{1 / (n * dt):.3g}, {0.5 / dt:.3g}] Hz")
     spacing = np.log2(f_hi / f_lo) / (n_knots - 1)
     if spacing < min_spacing_octaves:
         k_max = int(np.floor(np.log2(f_hi / f_lo) / min_spacing_octaves)) + 1

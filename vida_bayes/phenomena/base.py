@@ -72,7 +72,7 @@ class Phenomenon:
         pri = self.extra_priors()
         return np.stack([p.sample(rng, size) for p in pri], axis=1) if pri else np.zeros((size, 0))
 
-    def log_gain(self, model, theta):
+    def log_gain(self, model, theta, omega=None):
         return None, None
 
     def extra_loglike(self, model, theta):

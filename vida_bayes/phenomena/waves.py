@@ -14,10 +14,20 @@ density and the other dimension cancel) and ``c_a`` an added-inertia factor
 of the bracket, and long waves), the elevation's conditional falls back to its
 prior, so the bands widen instead of dividing by ~0.
 
+With ``spectrum = "jonswap"`` in the card (the physical alternative), ``G_eta``
+is a JONSWAP spectrum with sampled ``H_s`` and ``T_p`` (and the card's peak
+enhancement) times the knots' smooth correction (then given a tight prior):
+fewer free shapes, directly physical posteriors.  With the free spectrum a
+peaked sea near the resonance is poorly identified (measured: the resonance
+drifts towards the wave peak), which the paper's assumption excludes.
+
 ``l`` and ``d`` (which shape ``T``) are sampled by emcee; ``H`` and ``c_a``
 only scale it and are drawn from their priors afterwards, rescaling each
 elevation draw.  Summaries: significant wave height ``H_s = 4 std(eta)``,
-peak period and deep-water wavelength ``g T_p² / 2 pi``.
+peak period and deep-water wavelength ``g T_p² / 2 pi`` — all over the band
+the hull sees (``|T| >= 10 %`` of its maximum, recorded as
+``visible_band_hz``): a small hull cannot see long swell, and the elevation
+it cannot see is only its prior.
 """
 from __future__ import annotations
 
@@ -27,26 +37,37 @@ from .._errors import VidaInputError
 from .base import Phenomenon
 
 G = 9.81
+#: Fraction of the hull transfer's maximum above which a wave frequency counts as seen by the hull.
+VISIBLE_FRACTION = 0.3
+
+
+def log_jonswap(f, hs, tp, gamma: float = 3.3):
+    """``ln`` of the one-sided JONSWAP elevation PSD (m²/Hz), broadcasting over arrays.
+
+    ``S(f) = (5/16) H_s² f_p⁴ f⁻⁵ exp(-1.25 (f_p/f)⁴) gamma^r (1 - 0.287 ln gamma)``,
+    ``r = exp(-(f - f_p)² / (2 s² f_p²))``, ``s = 0.07`` below and ``0.09`` above
+    the peak (Goda's normalisation: ``4 sqrt(m0)`` is ``H_s`` within ~2 %).
+    """
+    f = np.asarray(f, dtype=float)
+    fp = 1.0 / np.asarray(tp, dtype=float)
+    width = np.where(f <= fp, 0.07, 0.09)
+    r = np.exp(-((f - fp) ** 2) / (2 * width**2 * fp**2))
+    with np.errstate(divide="ignore", over="ignore"):
+        return (np.log(5 / 16) + 2 * np.log(hs) + 4 * np.log(fp) - 5 * np.log(f) - 1.25 * (fp / f) ** 4
+                + r * np.log(gamma) + np.log(1 - 0.287 * np.log(gamma)))
 
 
 def jonswap_psd(hs: float, tp: float, gamma: float = 3.3):
-    """One-sided JONSWAP elevation PSD (m²/Hz) scaled to ``H_s = 4 sqrt(m0)``."""
-    fp = 1.0 / tp
+    """One-sided JONSWAP elevation PSD (m²/Hz) as a function of frequency (Hz)."""
 
-    def shape(f):
+    def psd(f):
         f = np.asarray(f, dtype=float)
         out = np.zeros_like(f)
         pos = f > 0
-        fr = f[pos] / fp
-        sigma = np.where(f[pos] <= fp, 0.07, 0.09)
-        peak = gamma ** np.exp(-((fr - 1) ** 2) / (2 * sigma**2))
-        out[pos] = fr**-5 * np.exp(-1.25 * fr**-4) * peak
+        out[pos] = np.exp(log_jonswap(f[pos], hs, tp, gamma))
         return out
 
-    f = np.linspace(1e-4, 20 * fp, 200_000)
-    m0 = np.trapezoid(shape(f), f) if hasattr(np, "trapezoid") else np.trapz(shape(f), f)
-    scale = (hs / 4) ** 2 / m0
-    return lambda f: scale * shape(f)
+    return psd
 
 
 def hull_transfer(omega, length_along, draft, height, added=1.0):
@@ -70,7 +91,7 @@ class WavePhenomenon(Phenomenon):
         "water_density": "kg/m^3 (cancels in the moment over inertia; kept for the record)",
         "added_inertia": "factor on the dry inertia (1 = none)",
     }
-    OTHER_KEYS = {"axis", "wave_direction_deg"}
+    OTHER_KEYS = {"axis", "wave_direction_deg", "spectrum", "peak_enhancement", "hs", "tp"}
 
     def validate(self):
         axis = self.table.get("axis", "pitch")
@@ -80,28 +101,53 @@ class WavePhenomenon(Phenomenon):
         if self.median("draft") >= self.median("hull_height"):
             raise VidaInputError("phenomenon.draft: the draft must be smaller than the hull height")
         self.along = "hull_length" if axis == "pitch" else "hull_beam"
-        self.extra_names = ("log_hull_along", "log_draft")
+        self.spectrum = self.table.get("spectrum", "free")
+        if self.spectrum not in ("free", "jonswap"):
+            raise VidaInputError(f"phenomenon.spectrum: 'free' or 'jonswap', got {self.spectrum!r}")
+        names = ["log_hull_along", "log_draft"]
+        self.spectrum_priors = []
+        if self.spectrum == "jonswap":
+            from ..priors import parse_prior
+
+            for key in ("hs", "tp"):
+                if key not in self.table:
+                    raise VidaInputError(f"phenomenon.spectrum = 'jonswap' needs a [phenomenon.{key}] prior")
+                p = parse_prior(key, self.table[key], f"phenomenon.{key}")
+                if not p.log_scale:
+                    raise VidaInputError(f"phenomenon.{key}: positive; use a lognormal or loguniform prior")
+                self.spectrum_priors.append(p)
+            self.peak_enhancement = float(self.table.get("peak_enhancement", 3.3))
+            if not 1.0 <= self.peak_enhancement <= 7.0:
+                raise VidaInputError("phenomenon.peak_enhancement: JONSWAP's gamma must lie in [1, 7]")
+            names += ["log_hs", "log_tp"]
+        self.extra_names = tuple(names)
 
     def extra_priors(self):
-        return [self.priors[self.along], self.priors["draft"]]
+        return [self.priors[self.along], self.priors["draft"], *self.spectrum_priors]
 
-    def bind(self, y, dt, rest, options):
-        super().bind(y, dt, rest, options)
-        self.extra_names = ("log_hull_along", "log_draft")
-        return self
-
-    def transfer(self, model, theta, height=None, added=None):
+    def log_eta_shape(self, model, theta, omega=None):
+        """``ln`` of the parametric part of ``G_eta`` at the bins (JONSWAP), or 0 for the free spectrum."""
+        if self.spectrum != "jonswap":
+            return 0.0
         theta = np.atleast_2d(theta)
+        freq = model.spectrum.freq if omega is None else omega / (2 * np.pi)
+        hs = np.exp(theta[:, model.n_base + 2])[:, None]
+        tp = np.exp(theta[:, model.n_base + 3])[:, None]
+        return log_jonswap(freq[None, :], hs, tp, self.peak_enhancement)
+
+    def transfer(self, model, theta, height=None, added=None, omega=None):
+        theta = np.atleast_2d(theta)
+        omega = model.omega if omega is None else omega
         la = np.exp(theta[:, model.n_base])[:, None]
         d = np.exp(theta[:, model.n_base + 1])[:, None]
         h = self.median("hull_height") if height is None else np.asarray(height)[:, None]
         a = self.median("added_inertia") if added is None else np.asarray(added)[:, None]
-        return hull_transfer(model.omega[None, :], la, d, h, a)
+        return hull_transfer(omega[None, :], la, d, h, a)
 
-    def log_gain(self, model, theta):
-        t = self.transfer(model, theta)
+    def log_gain(self, model, theta, omega=None):
+        t = self.transfer(model, theta, omega=omega)
         with np.errstate(divide="ignore"):
-            gain = np.log(t * t + 1e-300)
+            gain = np.log(t * t + 1e-300) + self.log_eta_shape(model, theta, omega=omega)
         return gain, np.full(gain.shape[0], -np.inf)
 
     def derive(self, result, idx, theta, force, t, rng):
@@ -110,7 +156,7 @@ class WavePhenomenon(Phenomenon):
         model = result.model
         g_u, H, g_e = wiener_terms(model, theta)
         tr = self.transfer(model, theta)
-        g_eta = np.exp(theta[:, 3 : 3 + model.n_knots] @ model.B.T)
+        g_eta = np.exp(theta[:, 3 : 3 + model.n_knots] @ model.B.T + self.log_eta_shape(model, theta))
         eta = wiener_draws(model, g_eta, H * tr, g_e, rng=rng)
         # H and the added inertia only scale T: draw them and rescale
         la = np.exp(theta[:, model.n_base])
@@ -120,14 +166,26 @@ class WavePhenomenon(Phenomenon):
         scale = (a_s * (la**2 + h_s**2)) / (a0 * (la**2 + h0**2))
         eta = eta * scale[:, None]
         n, dt = eta.shape[1], model.dt
+        # the hull sees only part of the wave band (T -> 0 for long waves and at the bracket's zeros);
+        # there the elevation is its prior. H_s and T_p are stated for the visible band:
+        # |T| >= VISIBLE_FRACTION of its maximum, per draw (the band is recorded).
+        absT = np.abs(tr)
+        visible = absT >= VISIBLE_FRACTION * absT.max(axis=1, keepdims=True)
+        E = np.fft.rfft(eta, axis=1)
+        mask = np.zeros_like(E, dtype=bool)
+        mask[:, model.spectrum.nu] = visible
+        E_vis = np.where(mask, E, 0)
+        eta = np.fft.irfft(E_vis, n=n, axis=1)
         hs = 4 * eta.std(axis=1)
         freq = np.fft.rfftfreq(n, dt)
-        spec = np.abs(np.fft.rfft(eta, axis=1)) ** 2 * 2 * dt / n
-        # smooth over ~0.1 octave before picking the peak
+        spec = np.abs(E_vis) ** 2 * 2 * dt / n
+        # smooth over 5 bins before picking the peak
         kernel = np.ones(5) / 5
         smooth = np.apply_along_axis(lambda s: np.convolve(s, kernel, mode="same"), 1, spec[:, 1:])
         fp = freq[1:][np.argmax(smooth, axis=1)]
         tp = 1.0 / fp
+        band = model.spectrum.freq[visible.any(axis=0)]
+        self.visible_band_hz = [float(band.min()), float(band.max())] if band.size else [0.0, 0.0]
         data = {
             "eta": (("draw", "time"), eta, {"units": "m", "long_name": "surface elevation at the observed boat"}),
             "wave_height_significant": (("draw",), hs, {"units": "m"}),
@@ -157,6 +215,8 @@ class WavePhenomenon(Phenomenon):
                 if key not in self.sim:
                     raise VidaInputError(f"card '{card.name}' needs phenomenon.simulate.{key} to simulate waves")
             psd = jonswap_psd(float(self.sim["hs"]), float(self.sim["tp"]), float(self.sim.get("gamma", 3.3)))
+            if self.spectrum == "jonswap":
+                psd = jonswap_psd(float(self.sim["hs"]), float(self.sim["tp"]), self.peak_enhancement)
 
         def generator(m, hstep, rng):
             f = np.fft.rfftfreq(m, d=hstep)

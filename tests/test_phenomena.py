@@ -1,0 +1,121 @@
+"""Wind from a tree and waves from a boat: recovery on simulated data, and bad input."""
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vida_bayes._errors import VidaInputError
+from vida_bayes.cards import card_from_dict, load_card
+from vida_bayes.cli import main
+from vida_bayes.oscillator import C_SHAPE
+from vida_bayes.phenomena.waves import hull_transfer
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_kappa_prior_is_the_product_of_the_card_factors():
+    card = load_card("cantilever_tree")
+    ph = card.phenomenon
+    s_px = 3.0 / 400
+    expected = C_SHAPE * 2 * 1.2 * 1.2 * 0.9 / (np.pi * 750 * 0.05 * s_px)
+    assert ph.kappa_prior.a == pytest.approx(expected)
+    assert ph.kappa_prior.b == pytest.approx(np.sqrt(0.15**2 + 0.25**2 + 0.03**2 + 0.3**2 + 0.1**2 + 0.2**2))
+
+
+def test_hull_transfer_vanishes_at_the_bracket_zero_and_for_long_waves():
+    L, d, H = 8.0, 1.0, 2.5
+    z0 = 4.4934094579  # first positive root of tan z = z
+    k0 = 2 * z0 / L
+    w0 = np.sqrt(9.81 * k0)
+    assert abs(hull_transfer(w0, L, d, H)) < 1e-9 * np.max(np.abs(hull_transfer(np.linspace(0.1, 5, 500), L, d, H)))
+    assert abs(hull_transfer(0.02, L, d, H)) < 1e-3 * abs(hull_transfer(1.5, L, d, H))
+
+
+def _fit(tmp_path, capsys, card, extra=(), duration="60", seed="1", fps="30"):
+    sim, fit = tmp_path / "sim", tmp_path / "fit"
+    assert main(["simulate", "--model", str(card), "--duration", duration, "--fps", fps, "--seed", seed, "--out", str(sim)]) == 0
+    truth = json.loads((sim / "truth.json").read_text())
+    code = main(["fit", str(sim / "tracks.csv"), "--model", str(card), "--out", str(fit), "--seed", seed, *extra])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    return truth, json.loads((fit / "summary.json").read_text()), sim, fit
+
+
+def test_wind_recovery_and_reference_wind_narrows(tmp_path, capsys):
+    truth, s, sim, fit = _fit(tmp_path / "a", capsys, "cantilever_tree", ["--rest", "100"])
+    tp = truth["parameters"]
+    w = s["parameters"]["wind_mean_speed"]
+    assert w["q05"] <= tp["wind_mean_speed"] <= w["q95"]
+    assert s["phenomenon"]["kind"] == "wind"
+    import xarray as xr
+
+    with xr.open_dataset(fit / "phenomenon.nc", engine="h5netcdf") as ds:
+        speed = ds["wind_speed"].values
+    v_true = np.loadtxt(sim / "truth_force.csv", delimiter=",", skiprows=1)[:, 4]
+    lo, hi = np.percentile(speed, [5, 95], axis=0)
+    inside = np.mean((v_true >= lo) & (v_true <= hi))
+    assert 0.8 <= inside <= 1.0, inside
+    # a reference wind of +-10 % narrows the mean-speed interval and still covers
+    _, s2, _, _ = _fit(tmp_path / "b", capsys, "cantilever_tree",
+                       ["--rest", "100,0.5", "--reference-wind", f"{tp['wind_mean_speed']:.3f},{0.1 * tp['wind_mean_speed']:.3f}"])
+    w2 = s2["parameters"]["wind_mean_speed"]
+    assert w2["q05"] <= tp["wind_mean_speed"] <= w2["q95"]
+    assert (w2["q95"] - w2["q05"]) < 0.6 * (w["q95"] - w["q05"])
+    k = s2["parameters"]["kappa"]
+    assert k["q05"] <= tp["kappa"] <= k["q95"]
+
+
+def test_wave_recovery(tmp_path, capsys):
+    truth, s, sim, fit = _fit(tmp_path, capsys, "sailboat_pitch", duration="120", fps="10", seed="3")
+    tp = truth["parameters"]
+    for name in ("omega0", "zeta"):
+        q = s["parameters"][name]
+        assert q["q05"] <= tp[name] <= q["q95"], name
+    lo, hi = s["phenomenon"]["visible_band_hz"]
+    data = np.loadtxt(sim / "truth_force.csv", delimiter=",", skiprows=1)
+    eta = data[:, 4]
+    E = np.fft.rfft(eta)
+    f = np.fft.rfftfreq(len(eta), 1 / 10)
+    E[(f < lo) | (f > hi)] = 0
+    hs_visible = 4 * np.fft.irfft(E, n=len(eta)).std()
+    q = s["parameters"]["wave_height_significant"]
+    assert q["q05"] <= hs_visible <= q["q95"], (q, hs_visible)
+    assert s["parameters"]["wave_period_peak"]["q50"] == pytest.approx(tp["wave_period_peak"], rel=0.15)
+    # the JONSWAP card's own sea-state parameters cover the simulated sea (H_s = 1 m, T_p = 6 s)
+    for name, value in (("jonswap_hs", 1.0), ("jonswap_tp", 6.0)):
+        q = s["parameters"][name]
+        assert q["q05"] <= value <= q["q95"], (name, q)
+
+
+def test_phenomenon_bad_inputs(tmp_path, capsys):
+    import tomllib
+
+    raw = tomllib.loads((ROOT / "models" / "cantilever_tree.toml").read_text())
+    bad = json.loads(json.dumps(raw))
+    bad["phenomenon"]["diameter"]["median"] = -0.05
+    with pytest.raises(VidaInputError, match="median must be > 0"):
+        card_from_dict(bad)
+    bad = json.loads(json.dumps(raw))
+    bad["phenomenon"]["diametre"] = bad["phenomenon"].pop("diameter")
+    with pytest.raises(VidaInputError, match="phenomenon.diametre"):
+        card_from_dict(bad)
+    raw_b = tomllib.loads((ROOT / "models" / "sailboat_pitch.toml").read_text())
+    raw_b["phenomenon"]["draft"]["median"] = 3.0
+    with pytest.raises(VidaInputError, match="draft must be smaller"):
+        card_from_dict(raw_b)
+    # CLI: a negative reference wind; the wind card without a rest position; angle from one point
+    sim = tmp_path / "sim"
+    assert main(["simulate", "--model", "cantilever_tree", "--out", str(sim)]) == 0
+    capsys.readouterr()
+    for argv, match in [
+        (["--rest", "100", "--reference-wind=-3,1"], "must be positive"),
+        ([], "needs the rest position"),
+        (["--signal", "angle", "--rest", "100"], "no column 'angle'"),
+    ]:
+        out = tmp_path / "never"
+        code = main(["fit", str(sim / "tracks.csv"), "--model", "cantilever_tree", "--out", str(out), *argv])
+        err = capsys.readouterr().err
+        assert code == 2 and match in err and len(err.strip().splitlines()) == 1, err
+        assert not out.exists()
