@@ -92,3 +92,31 @@ def test_knots_refuse_spacing_finer_than_the_identifiability_rule():
     B = interpolation_matrix(k, k)
     assert np.allclose(B, np.eye(8))
     assert np.allclose(interpolation_matrix(k, np.array([1e-9, 1e9])).sum(axis=1), 1.0)
+
+
+def test_debiased_likelihood_follows_leakage_where_the_plain_one_cannot():
+    """A JONSWAP sea seen through a hull: the spectrum drops by >50 decades below the peak."""
+    import copy
+
+    from vida_bayes.cards import load_card
+    from vida_bayes.fit.run import RestSpec
+
+    card = load_card("sailboat_pitch")  # debiased_whittle
+    ph = card.phenomenon
+    acc = 0.0
+    for s in range(30):
+        rec = ph.simulate(card, 120, 10, np.random.default_rng(100 + s))
+        acc = acc + tapered_power(rec.y) / 30
+    p = rec.params
+    model = OscillatorModel(rec.y, 0.1, card, phenomenon=copy.copy(ph).bind(rec.y, 0.1, RestSpec(), {}))
+    theta = model.pack(p["omega0"], p["gamma"], p["sigma_noise"], np.zeros(model.n_knots),
+                       extra=[np.log(8.0), np.log(1.0), np.log(1.0), np.log(6.0)])[None]
+    debiased, _ = model.expected_power(theta)
+    model.debiased = None  # the plain tapered Whittle on the same model
+    plain, _ = model.expected_power(theta)
+    f = model.spectrum.freq
+    low = (f > 0.02) & (f < 0.08)  # below the sea's cut-off: only leaked power
+    assert 0.7 < np.mean(acc[low] / debiased[0][low]) < 1.4
+    assert np.mean(acc[low] / plain[0][low]) > 10
+    band = (f > 0.1) & (f < 0.5)
+    assert 0.8 < np.mean(acc[band] / debiased[0][band]) < 1.25

@@ -215,10 +215,11 @@ class DebiasedKernel:
         self.B_fine = B_fine
         w = taper(n, fraction)
         a = np.correlate(w, w, mode="full")  # lags -(N-1)..(N-1)
-        circ = np.zeros(2 * n)
-        circ[:n] = a[n - 1 :]
-        circ[n + 1 :] = a[: n - 1]
-        self.a_circ = circ
+        # the lag window on lags 0..N (lag N does not occur): even sequences of period 2N
+        # make both transforms DCT-Is of length N + 1 (half the work of 2N-point FFTs)
+        half = np.zeros(n + 1)
+        half[:n] = a[n - 1 :]
+        self.a_half = half
         self.bins = 2 * np.arange(1, n // 2)
 
     def expected(self, omega0, gamma, sigma_noise, log_psd_fine, log_nyq):
@@ -231,6 +232,10 @@ class DebiasedKernel:
         for sign in (-1.0, 1.0):
             wa2 = (self.w_fine + sign * ws) ** 2
             s = s + np.exp(log_nyq)[:, None] / ((o2 - wa2) ** 2 + g2 * wa2)
-        c = np.fft.irfft(s / 2.0, n=2 * self.n, axis=1) / self.dt  # two-sided S = G/2
-        e = np.fft.rfft(c * self.a_circ, axis=1).real / self.n**2
+        from scipy.fft import dct
+
+        # c(tau) = irfft(S_two-sided = G/2, 2N) / T  ==  DCT-I(G/2) / (2N T) for an even spectrum
+        c = dct(s, type=1, axis=1) * (0.5 / (2 * self.n * self.dt))
+        c *= self.a_half
+        e = dct(c, type=1, axis=1) / self.n**2
         return e[:, self.bins] + (sigma_noise**2 / self.n)[:, None]
