@@ -7,27 +7,55 @@ import sys
 def register(sub) -> None:
     p = sub.add_parser(
         "demo",
-        help="run the embedded demo (simulate a tree-like oscillator, fit it, compare with the truth)",
-        description="Simulate the generic card's tree-like oscillator (0.8 Hz, zeta 0.04, red force, "
-        "60 s at 30 fps), fit it with the paper's estimator and the Bayesian posterior, and print the "
-        "90% credible intervals next to the truth. Needs no download.",
+        help="run the embedded end-to-end demo (render two videos, track, fit, report, synth)",
+        description="The whole pipeline on an embedded default that needs no download: render two short "
+        "synthetic videos with known truth (a textured tree branch swaying in a gusty wind, 60 s at 30 fps; "
+        "a sailboat mast rocking on waves, 120 s at 10 fps), track them, fit them with the wind "
+        "(cantilever_tree) and wave (sailboat_pitch) cards, write both reports, and render small posterior "
+        "batches of a shrub, a snow and a boats scene over them. Prints where each output is, the wall time "
+        "of each stage and the truth against the 90%% credible intervals. Takes a few minutes on 2 cores.",
     )
     p.add_argument("--out", default="demo_output", help="folder to write (default demo_output)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--draws", type=int, default=8, help="posterior draws per synthetic batch (default 8)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
+    from .._errors import VidaInputError
     from . import format_table, run_demo
 
-    res = run_demo(args.out, seed=args.seed, progress=sys.stderr.isatty(), command=args._argv)
-    s = res["summary"]
-    print("vida demo: a tree-like oscillator simulated in the time domain, then fitted")
-    print(format_table(res["table"]))
-    sam = s["sampler"]
-    print(f"  sampler: {sam['n_walkers']} walkers x {sam['n_steps']} steps, tau = {sam['tau_max']:.0f} steps, "
-          f"{sam['n_draws']} draws, converged = {sam['converged']}")
-    for w in s["warnings"]:
-        print(f"  warning: {w}")
-    print(f"outputs: {res['out']}/simulation (tracks.csv, truth.json), {res['out']}/fit (posterior.nc, summary.json, force_draws.nc)")
+    if args.draws < 1:
+        raise VidaInputError("--draws must be >= 1")
+    print("vida demo: rendering two synthetic videos with known truth, then track -> fit -> report -> synth",
+          flush=True)
+    res = run_demo(args.out, seed=args.seed, progress=sys.stderr.isatty(), command=args._argv, draws=args.draws,
+                   log=lambda m: print("  " + m, flush=True))
+    p, tr = res["paths"], res["tracking"]
+    print("\ntruth against the posterior's 90% credible interval:")
+    print(format_table(res["rows"]))
+    print(f"\ntracking: tree tip x RMS error {tr['tree_tip_x_rms_px']:.4f} px; "
+          f"mast angle RMS error {tr['boat_angle_rms_rad']:.2e} rad")
+    for case in ("tree", "boat"):
+        sam = res["sampler"][case]
+        if sam:
+            print(f"sampler ({case}): {sam['n_walkers']} walkers x {sam['n_steps']} steps, "
+                  f"tau = {sam['tau_max']:.0f}, {sam['n_draws']} draws, converged = {sam['converged']}")
+    for key, ws in res["warnings"].items():
+        for w in ws:
+            print(f"  warning ({key}): {w}")
+    print("\nstage times (wall s): " + ", ".join(f"{k} {v:.1f}" for k, v in res["times"].items()))
+    print("\noutputs:")
+    print(f"  tree video      {p['tree_video']}")
+    print(f"  tree tracks     {p['tree_tracks']}")
+    print(f"  tree fit        {p['tree_fit']}")
+    print(f"  tree report     {p['tree_report']}")
+    print(f"  shrub batch     {p['synth_shrub']}/ensemble.mp4 (+ draw_<k>.mp4, trajectories.nc)")
+    print(f"  snow batch      {p['synth_snow']}/ensemble.mp4")
+    print(f"  boat video      {p['boat_video']}")
+    print(f"  boat tracks     {p['boat_tracks']}")
+    print(f"  boat fit        {p['boat_fit']}")
+    print(f"  boat report     {p['boat_report']}")
+    print(f"  boats batch     {p['synth_boats']}/ensemble.mp4")
+    print(f"  summary         {args.out}/demo_summary.json, {args.out}/truth_vs_posterior.txt")
     return 0
