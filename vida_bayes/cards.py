@@ -238,7 +238,14 @@ def card_from_dict(raw: dict, path: Path | None = None) -> Card:
     for key, default in _SAMPLER_DEFAULTS.items():
         settings[key] = _number(stab, key, "sampler", default, positive=True, integer=isinstance(default, int))
     sampler = SamplerSettings(**settings)
-    n_extra = 2 if raw.get("phenomenon") is not None else 0
+    phen = raw.get("phenomenon")
+    phenomenon = None
+    if phen is not None:
+        from .phenomena import parse_phenomenon
+
+        phenomenon = parse_phenomenon(phen)
+    # the most parameters a fit with this card can sample (wind: kappa and x_rest with a reference wind)
+    n_extra = max(len(phenomenon.extra_names), 2) if phenomenon is not None else 0
     if sampler.n_walkers < 2 * (3 + n_knots + n_extra):
         raise VidaInputError(
             f"sampler.n_walkers: {sampler.n_walkers} is too few for up to {3 + n_knots + n_extra} parameters; "
@@ -251,13 +258,6 @@ def card_from_dict(raw: dict, path: Path | None = None) -> Card:
         _check_keys(sim["force_psd"], _SIM_PSD_KEYS, "simulate.force_psd")
     if "zeta" in sim and "gamma" in sim:
         raise VidaInputError("simulate: give zeta or gamma, not both")
-
-    phen = raw.get("phenomenon")
-    phenomenon = None
-    if phen is not None:
-        from .phenomena import parse_phenomenon
-
-        phenomenon = parse_phenomenon(phen)
 
     return Card(
         name=name,

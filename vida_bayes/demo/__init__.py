@@ -70,8 +70,23 @@ def truth_table(tree_rec, tree_summary, boat_rec, boat_summary, boat_dt) -> list
     add("boat", "wave_height_significant", hs_vis, boat_summary,
         f"truth over the hull's visible band {band[0]:.3g}-{band[1]:.3g} Hz "
         f"(all frequencies: {boat_rec.params['wave_height_significant']:.3g} m; the hull cannot see the rest)")
-    add("boat", "wave_period_peak", boat_rec.params["wave_period_peak"], boat_summary)
+    tp_real = realised_peak_period(boat_rec.extra["eta"], boat_dt, band)
+    add("boat", "wave_period_peak", tp_real, boat_summary,
+        f"truth: the peak period of this record's true elevation over the visible band, picked like the fit "
+        f"picks it (5-bin smoothed periodogram, bin width {1 / (len(boat_rec.extra['eta']) * boat_dt):.3g} Hz); "
+        f"the JONSWAP spectrum it was drawn from peaks at {boat_rec.params['wave_period_peak']:.3g} s")
     return rows
+
+
+def realised_peak_period(eta, dt, band_hz) -> float:
+    """Peak period (s) of ``eta``'s periodogram over ``band_hz``, smoothed over 5 bins (as the waves card does)."""
+    eta = np.asarray(eta, dtype=float)
+    E = np.fft.rfft(eta - eta.mean())
+    f = np.fft.rfftfreq(eta.size, dt)
+    E[(f < band_hz[0]) | (f > band_hz[1])] = 0
+    spec = np.abs(E[1:]) ** 2
+    smooth = np.convolve(spec, np.ones(5) / 5, mode="same")
+    return float(1.0 / f[1:][np.argmax(smooth)])
 
 
 def covered(row) -> bool:
@@ -185,6 +200,7 @@ def run_demo(out="demo_output", seed: int = 0, progress: bool = False, command=N
             synth_sums[name] = synth(fitdir, d, scene=scene, draws=draws, video=video, seed=seed,
                                      progress=progress, command=command)
             paths[f"synth_{name}"] = d
+            _still(d / "ensemble.mp4", d / "ensemble_still.png", 0.5)
 
     rows = truth_table(tree_rec, tree_sum, boat_rec, boat_sum, 1.0 / BOAT_FPS)
     total = time.perf_counter() - t_all
@@ -211,3 +227,18 @@ def _write_truth(path: Path, rec, series: dict) -> None:
             "t": np.asarray(rec.t).tolist(), "x": np.asarray(rec.x).tolist(),
             **{k: np.asarray(v).tolist() for k, v in series.items()}}
     path.write_text(json.dumps(data), encoding="utf-8")
+
+
+def _still(video: Path, png: Path, where: float) -> None:
+    """Save the frame at fraction ``where`` of ``video`` as a PNG (a look without a video player)."""
+    import cv2
+
+    cap = cv2.VideoCapture(str(video))
+    try:
+        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
+        cap.set(cv2.CAP_PROP_POS_FRAMES, max(0, int(n * where)))
+        ok, frame = cap.read()
+    finally:
+        cap.release()
+    if ok:
+        cv2.imwrite(str(png), frame)

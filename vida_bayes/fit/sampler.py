@@ -110,6 +110,12 @@ def laplace_covariance(log_prob, theta, step: float = 1e-3) -> np.ndarray:
                 p[j] += sj * h[j]
                 pts.append(p)
     vals = log_prob(np.array(pts))
+    with np.errstate(invalid="ignore", over="ignore"):
+        return _covariance_from_hessian(vals, h, d)
+
+
+def _covariance_from_hessian(vals, h, d):
+    """Central-difference Hessian from :func:`laplace_covariance`'s points, inverted (diagonal fallback)."""
     H = np.zeros((d, d))
     k = 1
     for i in range(d):

@@ -109,7 +109,6 @@ class WindPhenomenon(Phenomenon):
         kappa = np.exp(theta[:, model.n_base + self.extra_names.index("log_kappa")])
         omega0 = np.exp(theta[:, 0])
         u_mean = omega0**2 * (model.spectrum.mean - self._x_rest(model, theta))
-        gain, _ = model.log_gain(theta)
         g_u = np.exp(theta[:, 3 : 3 + model.n_knots] @ model.B.T)
         var_u = g_u.sum(axis=1) / (model.n * model.dt)
         ev2 = u_mean / kappa
