@@ -89,7 +89,8 @@ def test_truth_table_and_format():
     assert [r["name"] for r in rows] == ["f0", "zeta", "wind_mean_speed", "f0", "zeta",
                                          "wave_height_significant", "wave_period_peak"]
     hs = [r for r in rows if r["name"] == "wave_height_significant"][0]
-    assert hs["truth"] == pytest.approx(4 * 0.3 * np.sqrt(np.sum(AMP**2) / 2), rel=1e-6)
+    # (the band starts just above the peak's lowest, 1 %-amplitude bin)
+    assert hs["truth"] == pytest.approx(4 * 0.3 * np.sqrt(np.sum(AMP**2) / 2), rel=1e-3)
     assert rows[-1]["truth"] == pytest.approx(6.0)
     assert [covered(r) for r in rows] == [True, True, True, False, True, True, True]
     text = format_table(rows)
