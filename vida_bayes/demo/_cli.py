@@ -13,7 +13,7 @@ def register(sub) -> None:
         "a sailboat mast rocking on waves, 120 s at 10 fps), track them, fit them with the wind "
         "(cantilever_tree) and wave (sailboat_pitch) cards, write both reports, and render small posterior "
         "batches of a shrub, a snow and a boats scene over them. Prints where each output is, the wall time "
-        "of each stage and the truth against the 90%% credible intervals. Takes a few minutes on 2 cores.",
+        "of each stage and the truth against the 90% credible intervals. Takes a few minutes on 2 cores.",
     )
     p.add_argument("--out", default="demo_output", help="folder to write (default demo_output)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
