@@ -317,3 +317,6 @@ def provenance_section(ctx) -> Section:
 #: The sections, in page order.
 BUILDERS = (input_section, resonance_section, oscillator_section, snr_section, force_section,
             phenomenon_section, table_section, diagnostics_section, provenance_section)
+
+
+from . import _phenomena  # noqa: E402,F401  (registers the wind and waves sections)
