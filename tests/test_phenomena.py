@@ -65,6 +65,10 @@ def test_wind_recovery_and_reference_wind_narrows(tmp_path, capsys):
     assert (w2["q95"] - w2["q05"]) < 0.6 * (w["q95"] - w["q05"])
     k = s2["parameters"]["kappa"]
     assert k["q05"] <= tp["kappa"] <= k["q95"]
+    # the report shows the wind section
+    assert main(["report", str(fit), "--out", str(tmp_path / "report")]) == 0
+    html = (tmp_path / "report" / "index.html").read_text()
+    assert "The wind" in html and "figures/wind.png" in html and (tmp_path / "report" / "figures" / "wind.png").is_file()
 
 
 def test_wave_recovery(tmp_path, capsys):
