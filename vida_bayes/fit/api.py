@@ -40,7 +40,8 @@ def parse_rest(text: str | None) -> RestSpec | None:
     raise VidaInputError(f"--rest: expected X or X,SD with SD > 0, got {text!r}")
 
 
-def write_fit_folder(result: FitResult, out, signal=None, n_force_draws: int = 200, command=None, seed=0) -> dict:
+def write_fit_folder(result: FitResult, out, signal=None, n_force_draws: int = 200, command=None, seed=0,
+                     fps_override=None) -> dict:
     """Write every file of a fit folder (atomically, as a whole) and return ``summary``."""
     model, paper = result.model, result.paper
     t = signal.t if signal is not None else np.arange(model.n) * model.dt
@@ -69,6 +70,7 @@ def write_fit_folder(result: FitResult, out, signal=None, n_force_draws: int = 2
             "t_start": float(t[0]),
             "n_rows": signal.n_rows if signal is not None else model.n,
             "n_invalid": signal.n_invalid if signal is not None else 0,
+            "fps_override": fps_override,
         },
         "seed": int(seed),
         "paper": paper.as_dict(),
@@ -232,5 +234,6 @@ def fit(
                         options={"reference_wind": reference_wind})
     summary = None
     if out is not None:
-        summary = write_fit_folder(result, Path(out), signal=sig, n_force_draws=force_draws, command=command, seed=seed)
+        summary = write_fit_folder(result, Path(out), signal=sig, n_force_draws=force_draws, command=command, seed=seed,
+                                   fps_override=fps)
     return result, summary

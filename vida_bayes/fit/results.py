@@ -11,6 +11,7 @@
 """
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import platform
 import sys
@@ -203,6 +204,7 @@ def sampler_summary(result) -> dict:
         "walkers_excluded": [int(i) for i in result.walkers_excluded],
         "walkers_reseeded_in_warmup": int(run.n_reset),
         "moves": "DEMove 0.8 + DESnookerMove 0.2",
+        "settings": dataclasses.asdict(result.model.card.sampler),
         "map_log_prob": float(result.map_log_prob),
         "n_optimizer_starts": int(result.n_starts),
         "tau_history": [[int(a), float(b)] for a, b in run.tau_history],
