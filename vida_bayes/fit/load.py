@@ -46,14 +46,13 @@ class FitFolder:
             return ds.load()
 
 
-def load_fit(fit_dir) -> FitFolder:
-    """Load and check a fit folder written by ``vida fit``.
+def read_summary(fit_dir) -> dict:
+    """``summary.json`` of a fit folder, checked: written by vida_bayes, in a format this version reads.
 
     Raises
     ------
     VidaInputError
-        When the folder is not a fit folder, comes from another tool or a newer
-        format version, or its card cannot be found.
+        When the folder is not a fit folder, comes from another tool or a newer format version.
     """
     path = Path(fit_dir)
     if not path.is_dir():
@@ -72,6 +71,20 @@ def load_fit(fit_dir) -> FitFolder:
         raise VidaInputError(
             f"'{path}' has fit format version {version!r}, newer than this vida_bayes understands ({FORMAT_VERSION}); upgrade vida_bayes"
         )
+    return summary
+
+
+def load_fit(fit_dir) -> FitFolder:
+    """Load and check a fit folder written by ``vida fit``.
+
+    Raises
+    ------
+    VidaInputError
+        When the folder is not a fit folder, comes from another tool or a newer
+        format version, or its card cannot be found.
+    """
+    path = Path(fit_dir)
+    summary = read_summary(path)
     idata = model = theta = None
     if summary.get("method") == "bayes":
         pfile = path / "posterior.nc"

@@ -88,23 +88,11 @@ def _observed(path: Path, summary: dict, n: int):
 
 def read_fit(fit_dir, need: str) -> FitInputs:
     """Read and check a fit folder for a scene that needs phenomenon ``need`` ("wind" or "waves")."""
+    from ..fit.load import read_summary
+
     path = Path(fit_dir)
     sfile = path / "summary.json"
-    if not path.is_dir() or not sfile.is_file():
-        raise VidaInputError(f"'{path}' is not a fit folder (no summary.json); give the --out folder of 'vida fit'")
-    try:
-        summary = json.loads(sfile.read_text(encoding="utf-8"))
-    except json.JSONDecodeError as exc:
-        raise VidaInputError(f"'{sfile}' is not valid JSON ({exc.msg}); rerun 'vida fit'") from None
-    if summary.get("tool") != "vida_bayes":
-        raise VidaInputError(f"'{sfile}' was not written by vida_bayes; give the --out folder of 'vida fit'")
-    from ..fit.results import FORMAT_VERSION
-
-    version = summary.get("format_version")
-    if not isinstance(version, int) or version > FORMAT_VERSION:
-        raise VidaInputError(
-            f"'{path}' has fit format version {version!r}, which this vida_bayes does not understand ({FORMAT_VERSION}); upgrade vida_bayes or rerun 'vida fit'"
-        )
+    summary = read_summary(path)
     try:
         inp = summary["input"]
         n, dt = int(inp["n_samples"]), float(inp["dt"])
