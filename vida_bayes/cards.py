@@ -31,7 +31,7 @@ _SAMPLER_DEFAULTS = {
     "check_every": 250,
     "tau_multiple": 50.0,
     "tau_rtol": 0.05,
-    "n_starts": 8,
+    "n_starts": 12,
 }
 _SIM_KEYS = {"omega0", "zeta", "gamma", "sigma_noise", "x_rest", "force_mean", "force_psd", "oversample"}
 _SIM_PSD_KEYS = {"kind", "level", "corner_hz", "slope"}
@@ -47,7 +47,7 @@ class SamplerSettings:
     check_every: int = 250
     tau_multiple: float = 50.0
     tau_rtol: float = 0.05
-    n_starts: int = 8
+    n_starts: int = 12
 
 
 @dataclass

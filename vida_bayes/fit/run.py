@@ -120,19 +120,42 @@ def check_record(card: Card, n: int, dt: float) -> None:
         )
 
 
+def _peaks(values, k):
+    """Indices of the ``k`` highest local maxima of ``values`` (3-bin smoothed)."""
+    sm = np.convolve(values, np.ones(3) / 3, mode="same")
+    idx = [i for i in range(1, len(sm) - 1) if sm[i] >= sm[i - 1] and sm[i] >= sm[i + 1]]
+    return sorted(idx, key=lambda i: -sm[i])[:k]
+
+
+def whitened_log_power(omega, power, cells: int = 60, half_width: int = 3):
+    """``ln`` periodogram minus its smooth trend in log-frequency (a red background removed).
+
+    On a red force spectrum the highest bins of the raw periodogram sit at the
+    low-frequency end (DESIGN.md: it fools the paper's peak picking); the
+    resonance stands out once the trend is taken away.
+    """
+    lp = np.log(power + 1e-300)
+    lf = np.log(omega)
+    edges = np.linspace(lf[0], lf[-1] + 1e-12, cells + 1)
+    cell = np.clip(np.searchsorted(edges, lf, side="right") - 1, 0, cells - 1)
+    med = np.array([np.median(lp[cell == c]) if np.any(cell == c) else np.nan for c in range(cells)])
+    centres = 0.5 * (edges[1:] + edges[:-1])
+    ok = np.isfinite(med)
+    med = np.interp(centres, centres[ok], med[ok])
+    kernel = np.ones(2 * half_width + 1) / (2 * half_width + 1)
+    trend = np.convolve(np.pad(med, half_width, mode="edge"), kernel, mode="valid")
+    return lp - np.interp(lf, centres, trend)
+
+
 def _starts(model: OscillatorModel, paper: PaperEstimate, n_starts: int, rng: np.random.Generator):
-    """Starting points: the paper's estimates, then other peaks and damping guesses."""
-    power = paper.power
-    smooth = np.convolve(power, np.ones(3) / 3, mode="same")
-    peaks = [i for i in range(1, len(smooth) - 1) if smooth[i] >= smooth[i - 1] and smooth[i] >= smooth[i + 1]]
-    peaks = sorted(peaks, key=lambda i: -smooth[i])[:3]
-    omegas = [paper.omega0] + [float(paper.omega[i]) for i in peaks]
+    """Starting points: the paper's estimate, the peaks of the whitened and of the raw
+    periodogram, each with two damping guesses; every candidate frequency gets a start
+    before any gets a second one."""
+    omegas = [paper.omega0]
+    omegas += [float(paper.omega[i]) for i in _peaks(whitened_log_power(paper.omega, paper.power), 3)]
+    omegas += [float(paper.omega[i]) for i in _peaks(paper.power, 2)]
     d_omega = 2 * np.pi / (model.n * model.dt)
-    gammas = [max(paper.gamma, d_omega), 3 * d_omega, 0.3 * paper.omega0 * 0.1, 2 * max(paper.gamma, d_omega)]
-    cands = []
-    for w in omegas:
-        for g in gammas:
-            cands.append((w, g))
+    cands = [(w, max(paper.gamma, d_omega)) for w in omegas] + [(w, 0.1 * w) for w in omegas]
     seen, starts = set(), []
     for w, g in cands:
         key = (round(np.log(w), 2), round(np.log(g), 1))
