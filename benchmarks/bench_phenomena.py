@@ -30,11 +30,12 @@ def _run(argv):
         raise RuntimeError(f"vida {' '.join(argv)} exited {code}")
 
 
-def wind(n_sims: int, tmp: Path):
+def wind(n_sims: int, tmp: Path, from_prior: bool = False):
     rows = []
     for i in range(n_sims):
         d = tmp / f"wind{i}"
-        _run(["simulate", "--model", "cantilever_tree", "--seed", str(1000 + i), "--out", str(d / "sim")])
+        _run(["simulate", "--model", "cantilever_tree", "--seed", str(1000 + i), "--out", str(d / "sim")]
+             + (["--from-prior"] if from_prior else []))
         truth = json.loads((d / "sim" / "truth.json").read_text())["parameters"]
         _run(["fit", str(d / "sim" / "tracks.csv"), "--model", "cantilever_tree", "--rest", str(truth["x_rest"]),
               "--seed", str(i), "--no-progress", "--out", str(d / "fit")])
@@ -205,9 +206,12 @@ def main():
     tmp = Path(tempfile.mkdtemp())
     out = ["## Phenomena: wind and waves", ""]
     if n_wind:
-        w = wind(n_wind, tmp)
+        from_prior = "--from-prior" in args
+        w = wind(n_wind, tmp, from_prior)
         cov = np.mean([r["covered"] for r in w])
-        out += [f"**Wind** ({n_wind} simulated trees, cantilever_tree card truth, von Kármán wind 6 m/s, seeds 1000+i, "
+        kappa = ("kappa drawn from its prior for each simulation" if from_prior
+                 else "kappa at its prior median, so coverage above nominal is expected")
+        out += [f"**Wind** ({n_wind} simulated trees, cantilever_tree card truth, von Kármán wind 6 m/s, {kappa}, seeds 1000+i, "
                 "rest position given): ",
                 f"90 % interval of the mean wind speed covers the truth in {cov:.2f} of the simulations "
                 f"(binomial sd {np.sqrt(0.09 / n_wind):.2f}); median relative width {np.median([r['rel_width'] for r in w]):.2f}; "
