@@ -23,16 +23,6 @@ from .spectrum import interpolation_matrix, knot_frequencies
 BASE_NAMES = ("log_omega0", "log_gamma", "log_sigma_noise")
 
 
-def _fast_logpdf(prior, z):
-    """``prior.logpdf(z)`` without the generic checks (hot path of the sampler)."""
-    if prior.dist in ("loguniform", "uniform"):
-        lo, hi = prior.bounds()
-        out = np.full(z.shape, -np.log(hi - lo))
-        out[(z < lo) | (z > hi)] = -np.inf
-        return out
-    return prior.logpdf(z)
-
-
 class OscillatorModel:
     """Vectorised log-posterior of one tracked signal under a model card.
 
@@ -111,20 +101,35 @@ class OscillatorModel:
         return np.concatenate(parts)
 
     # -- prior -----------------------------------------------------------------
+    def _prior_tables(self):
+        """Per-coordinate priors of ``(omega0, sigma_noise, damping, level)`` split into bounded-flat and other."""
+        pri = self.card.priors
+        items = [(0, pri["omega0"]), (2, pri["sigma_noise"]), (1, pri[self.card.damping]), (3, self.card.level_prior)]
+        flat = [(i, p) for i, p in items if p.dist in ("loguniform", "uniform")]
+        other = [(i, p) for i, p in items if p.dist not in ("loguniform", "uniform")]
+        cols = np.array([i for i, _ in flat], dtype=int)
+        lo = np.array([p.bounds()[0] for _, p in flat])
+        hi = np.array([p.bounds()[1] for _, p in flat])
+        const = -float(np.sum(np.log(hi - lo))) - (self.n_knots - 1) * np.log(self.step_sd * np.sqrt(2 * np.pi))
+        return cols, lo, hi, const, other
+
     def log_prior(self, theta) -> np.ndarray:
         """Log prior density of ``theta`` (W, D) in the sampled coordinates."""
         theta = np.atleast_2d(theta)
-        pri = self.card.priors
-        damp = theta[:, 1] - (np.log(2.0) + theta[:, 0]) if self.card.damping == "zeta" else theta[:, 1]
-        lp = (
-            _fast_logpdf(pri["omega0"], theta[:, 0])
-            + _fast_logpdf(pri["sigma_noise"], theta[:, 2])
-            + _fast_logpdf(pri[self.card.damping], damp)
-            + _fast_logpdf(self.card.level_prior, theta[:, 3])
-        )
+        if not hasattr(self, "_prior_cache"):
+            self._prior_cache = self._prior_tables()
+        cols, lo, hi, const, other = self._prior_cache
+        z = theta[:, :4]
+        if self.card.damping == "zeta":
+            z = z.copy()
+            z[:, 1] -= np.log(2.0) + theta[:, 0]
+        zf = z[:, cols]
+        outside = np.any((zf < lo) | (zf > hi), axis=1)
         steps = np.diff(theta[:, 3 : 3 + self.n_knots], axis=1)
-        lp -= (0.5 / self.step_sd**2) * np.einsum("ij,ij->i", steps, steps)
-        lp -= (self.n_knots - 1) * np.log(self.step_sd * np.sqrt(2 * np.pi))
+        lp = const - (0.5 / self.step_sd**2) * np.einsum("ij,ij->i", steps, steps)
+        for i, p in other:
+            lp = lp + p.logpdf(z[:, i])
+        lp[outside] = -np.inf
         if self.phenomenon is not None:
             lp = lp + self.phenomenon.log_prior(theta[:, self.n_base :])
         return lp

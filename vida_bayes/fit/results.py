@@ -203,13 +203,21 @@ def sampler_summary(result) -> dict:
         "cap_hit": bool(run.cap_hit),
         "walkers_excluded": [int(i) for i in result.walkers_excluded],
         "walkers_reseeded_in_warmup": int(run.n_reset),
-        "moves": "DEMove 0.8 + DESnookerMove 0.2",
+        "moves": _moves_text(run),
+        "independence_acceptance": float(getattr(run, "independence_acceptance", 0.0)),
         "settings": dataclasses.asdict(result.model.card.sampler),
         "map_log_prob": float(result.map_log_prob),
         "n_optimizer_starts": int(result.n_starts),
         "tau_history": [[int(a), float(b)] for a, b in run.tau_history],
         "elapsed_s": float(result.elapsed_s),
     }
+
+
+def _moves_text(run) -> str:
+    w = float(getattr(run, "independence_weight", 0.0))
+    de = 1.0 - w
+    text = f"DEMove {0.8 * de:.2f} + DESnookerMove {0.2 * de:.2f}"
+    return (f"Student-t independence MH {w:.2f} + " + text) if w > 0 else text
 
 
 def diagnostic_warnings(params: dict, min_ess: float = 400.0) -> list:

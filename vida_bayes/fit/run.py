@@ -10,6 +10,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from .._errors import VidaInputError
 from ..cards import Card
@@ -223,12 +224,14 @@ def fit_signal(
 
     rng = np.random.default_rng(seed)
     settings = card.sampler
-    starts = _starts(model, paper, settings.n_starts, rng)
-    best, best_lp, all_results = find_map(model, starts)
-    result.map_theta, result.map_log_prob, result.n_starts = best, best_lp, len(all_results)
-    cov = laplace_covariance(model, best)
-    p0 = initial_ball(model, best, cov, settings.n_walkers, rng)
-    run = run_emcee(model, p0, settings, seed=int(rng.integers(2**31)), progress=progress)
+    # the arrays are (walkers, bins) and (11, 11): BLAS threads only contend for the cores
+    with threadpool_limits(limits=1, user_api="blas"):
+        starts = _starts(model, paper, settings.n_starts, rng)
+        best, best_lp, all_results = find_map(model, starts)
+        result.map_theta, result.map_log_prob, result.n_starts = best, best_lp, len(all_results)
+        cov = laplace_covariance(model, best)
+        p0 = initial_ball(model, best, cov, settings.n_walkers, rng)
+        run = run_emcee(model, p0, settings, seed=int(rng.integers(2**31)), progress=progress)
     result.run = run
     post_lp = run.log_prob[run.burn_in :]
     stuck, info = find_stuck_walkers(post_lp, run.acceptance)

@@ -54,6 +54,8 @@ class SamplerRun:
     acceptance: np.ndarray
     tau_history: list = field(default_factory=list)
     n_reset: int = 0
+    independence_acceptance: float = 0.0
+    independence_weight: float = 0.0
 
 
 def _objective(fn):
@@ -152,10 +154,136 @@ def initial_ball(log_prob, center, cov, n_walkers: int, rng: np.random.Generator
     return np.array(out[:n_walkers])
 
 
+class StudentTProposal:
+    """Independence Metropolis–Hastings proposal: a multivariate Student-t fitted to the posterior.
+
+    Proposals ``x' ~ t_nu(mean, S)`` do not depend on the walker's position,
+    so where the posterior is close to its Gaussian approximation (the usual
+    case for a well-identified oscillator) a walker jumps across the whole
+    posterior in one accepted step and the autocorrelation time falls to a
+    few steps.  Heavy tails (``nu = 5``) and a scale ``scale ×`` the
+    posterior's keep ``posterior / proposal`` bounded, which keeps the
+    chain uniformly ergodic; where the posterior is not Gaussian proposals are
+    simply rejected and the ensemble's differential-evolution moves carry on.
+    The proposal is fitted during the discarded warm-up and then fixed, so the
+    chain stays a Markov chain with the posterior as its stationary law.
+
+    Parameters
+    ----------
+    mean : ndarray, shape (D,)
+    cov : ndarray, shape (D, D)
+        Posterior mean and covariance (from the warm-up ensemble).
+    nu : float
+        Degrees of freedom.
+    scale : float
+        Proposal standard deviations relative to the posterior's.
+    """
+
+    def __init__(self, mean, cov, nu: float = 5.0, scale: float = 1.25):
+        self.mean = np.asarray(mean, dtype=float)
+        self.nu = float(nu)
+        self.scale = float(scale)
+        d = len(self.mean)
+        shape = np.asarray(cov, dtype=float) * scale**2 * (nu - 2.0) / nu  # t covariance = scale² cov
+        jitter = 1e-12 * max(float(np.trace(shape)) / d, 1e-300)
+        for _ in range(8):
+            try:
+                self.chol = np.linalg.cholesky(shape + jitter * np.eye(d))
+                break
+            except np.linalg.LinAlgError:
+                jitter *= 100.0
+        else:
+            self.chol = np.diag(np.sqrt(np.maximum(np.diag(shape), 1e-12)))
+        self._inv_chol = np.linalg.inv(self.chol)
+
+    def log_density(self, x) -> np.ndarray:
+        """``ln q(x)`` up to a constant, for ``x`` of shape (W, D)."""
+        z = (np.asarray(x) - self.mean) @ self._inv_chol.T
+        return -0.5 * (self.nu + len(self.mean)) * np.log1p(np.einsum("ij,ij->i", z, z) / self.nu)
+
+    def __call__(self, coords, random):
+        """emcee ``MHMove`` proposal: ``(proposed, ln q(old) - ln q(new))``."""
+        n, d = coords.shape
+        g = random.standard_normal((n, d)) @ self.chol.T
+        w = np.sqrt(self.nu / random.chisquare(self.nu, n))
+        proposed = self.mean + g * w[:, None]
+        return proposed, self.log_density(coords) - self.log_density(proposed)
+
+    def sd(self) -> np.ndarray:
+        """Standard deviations of the posterior the proposal was fitted to."""
+        return np.sqrt(np.sum(self.chol**2, axis=1) * self.nu / (self.nu - 2.0)) / self.scale
+
+    def agrees_with(self, other: "StudentTProposal", sd_rtol: float = 0.25, mean_tol: float = 0.3) -> bool:
+        """Whether two fits describe the same posterior (each sd within ``sd_rtol``, means within ``mean_tol`` sd)."""
+        sd_a, sd_b = self.sd(), other.sd()
+        return bool(np.all(np.abs(np.log(sd_b / sd_a)) <= np.log1p(sd_rtol))
+                    and np.all(np.abs(other.mean - self.mean) <= mean_tol * sd_a))
+
+    @classmethod
+    def from_chain(cls, chain, walkers=None, **kwargs) -> "StudentTProposal":
+        """Fit to the draws of ``chain`` (steps, walkers, D), optionally only some walkers."""
+        if walkers is not None:
+            chain = chain[:, walkers]
+        flat = chain.reshape(-1, chain.shape[-1])
+        return cls(flat.mean(axis=0), np.cov(flat, rowvar=False), **kwargs)
+
+
+def expected_acceptance(proposal, log_prob, coords, log_probs, rng, per_walker: int = 4) -> float:
+    """Acceptance rate of independence proposals from walkers at ``coords``: ``E min(1, r)``.
+
+    With ``coords`` roughly posterior draws this is the stationary acceptance
+    rate of the independence sampler, which decides how much of the main run
+    is given to it (:func:`independence_weight`).
+    """
+    if log_probs is None:
+        log_probs = log_prob(coords)
+    x = np.repeat(coords, per_walker, axis=0)
+    lp_x = np.repeat(log_probs, per_walker)
+    y, log_ratio = proposal(x, rng)
+    with np.errstate(invalid="ignore", over="ignore"):
+        r = log_prob(y) - lp_x + log_ratio
+    r = np.where(np.isfinite(r), r, -np.inf)
+    return float(np.mean(np.exp(np.minimum(r, 0.0))))
+
+
+def independence_weight(acceptance: float) -> float:
+    """Share of independence moves for a measured acceptance rate.
+
+    An accepted independence proposal decorrelates a walker at once, while
+    differential evolution needs tens of steps (τ ≈ 40 on 11 parameters), so
+    the independence move pays off down to a few per cent acceptance; DE keeps
+    at least 30 % of the steps for what the Student-t misses.
+    """
+    if acceptance >= 0.15:
+        return 0.7
+    if acceptance >= 0.04:
+        return 0.4
+    return 0.0
+
+
+#: Longest warm-up, in stages of ``check_every`` steps (it usually ends after two).
+MAX_WARMUP_STAGES = 8
+
+
+def _moves(proposal=None, weight: float = 0.0):
+    import emcee
+
+    rest = 1.0 - weight if proposal is not None else 1.0
+    moves = [(emcee.moves.DEMove(), 0.8 * rest), (emcee.moves.DESnookerMove(), 0.2 * rest)]
+    if proposal is not None and weight > 0:
+        moves.insert(0, (emcee.moves.MHMove(proposal), weight))
+    return moves
+
+
 def run_emcee(
     log_prob, p0, settings, seed: int, progress: bool = True, label: str = "vida fit", rhat_target: float = 1.01
 ) -> SamplerRun:
     """Sample until the autocorrelation time is stable and the chain ≥ ``tau_multiple`` τ, or the cap.
+
+    A discarded warm-up in two stages (differential evolution, then the full
+    mixture) re-seeds stranded walkers and fits the :class:`StudentTProposal`
+    to the ensemble; the main run then mixes independence proposals
+    (weight :data:`INDEPENDENCE_WEIGHT`) with ``DEMove`` and ``DESnookerMove``.
 
     Parameters
     ----------
@@ -175,25 +303,34 @@ def run_emcee(
     import emcee
 
     n_walkers, ndim = p0.shape
-    moves = [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]
-    sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, moves=moves, vectorize=True)
     state = emcee.State(p0, random_state=np.random.RandomState(seed % (2**32)).get_state())
     # warm-up, discarded: walkers that start in a poorly identified corner (e.g. a high-frequency
     # force knot standing in for tracking noise) can stay stranded; re-seed them from the others
     n_reset = 0
-    for _ in range(2):
+    proposal, weight, accept = None, 0.0, 0.0
+    for stage in range(MAX_WARMUP_STAGES):
+        sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, moves=_moves(proposal, weight), vectorize=True)
         state = sampler.run_mcmc(state, settings.check_every, progress=False)
+        warm_chain = sampler.get_chain(discard=settings.check_every // 2)
         warm = sampler.get_log_prob(discard=settings.check_every // 2)
-        moved = np.any(np.diff(sampler.get_chain(discard=settings.check_every // 2), axis=0) != 0, axis=2).mean(axis=0)
+        moved = np.any(np.diff(warm_chain, axis=0) != 0, axis=2).mean(axis=0)
         stuck, _ = find_stuck_walkers(warm, moved)
+        good = np.setdiff1d(np.arange(n_walkers), stuck)
+        previous, proposal = proposal, StudentTProposal.from_chain(warm_chain, good)
         if len(stuck):
-            good = np.setdiff1d(np.arange(n_walkers), stuck)
-            donors = np.random.RandomState(seed % (2**32) + 1).choice(good, size=len(stuck))
+            donors = np.random.RandomState(seed % (2**32) + 1 + stage).choice(good, size=len(stuck))
             coords = state.coords.copy()
-            coords[stuck] = coords[donors] + 1e-6 * np.random.RandomState(seed % (2**32) + 2).standard_normal((len(stuck), ndim))
+            coords[stuck] = coords[donors] + 1e-6 * np.random.RandomState(seed % (2**32) + 2 + stage).standard_normal((len(stuck), ndim))
             state = emcee.State(coords, random_state=state.random_state)
             n_reset += len(stuck)
-        sampler.reset()
+        rng_acc = np.random.RandomState(seed % (2**32) + 10 + stage)
+        accept = expected_acceptance(proposal, log_prob, state.coords[good], None, rng_acc)
+        weight = independence_weight(accept)
+        # the warm-up ends once the ensemble has settled: two stages that agree on the posterior's
+        # location and spread (a slowly spreading ensemble would fit too narrow a proposal)
+        if stage >= 1 and not len(stuck) and previous.agrees_with(proposal):
+            break
+    sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, moves=_moves(proposal, weight), vectorize=True)
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -218,7 +355,9 @@ def run_emcee(
             history.append((n, tmax))
             if bar is not None:
                 bar.set_postfix(tau=f"{tmax:.0f}", need=f"{settings.tau_multiple * tmax:.0f}")
-            stable = tau_prev is not None and np.all(np.abs(tau - tau_prev) <= settings.tau_rtol * tau)
+            # stability of the largest tau, which sets the length (per-coordinate estimates of a
+            # short tau fluctuate by more than 5 % at any length)
+            stable = tau_prev is not None and abs(tmax - tau_prev) <= settings.tau_rtol * tmax
             if n >= settings.min_steps and np.isfinite(tmax) and n >= settings.tau_multiple * tmax and stable:
                 burn = int(min(max(3 * tmax, n // 10), n // 2))
                 post = sampler.get_chain(discard=burn)
@@ -231,7 +370,7 @@ def run_emcee(
                 if rhat <= rhat_target:
                     converged = True
                     break
-            tau_prev = tau
+            tau_prev = tmax
     finally:
         if bar is not None:
             bar.close()
@@ -255,6 +394,8 @@ def run_emcee(
         acceptance=acceptance,
         tau_history=history,
         n_reset=n_reset,
+        independence_acceptance=accept,
+        independence_weight=weight,
     )
 
 
@@ -268,14 +409,30 @@ def _max_rhat(chain) -> float:
     return max(vals) if vals else np.inf
 
 
-def _autocorr_time(chain) -> np.ndarray:
-    """Integrated autocorrelation time per coordinate (emcee's estimator, averaged over walkers)."""
-    import emcee
+def _autocorr_time(chain, c: float = 5.0) -> np.ndarray:
+    """Integrated autocorrelation time per coordinate (steps), shape (D,).
 
-    try:
-        return emcee.autocorr.integrated_time(chain, c=5, tol=0, quiet=True)
-    except Exception:  # too short a chain: report unknown
+    emcee's estimator (``emcee.autocorr.integrated_time`` with ``c = 5``: the
+    normalised autocorrelation averaged over walkers, Sokal's automatic window)
+    computed for all walkers and coordinates in one FFT; walkers that never
+    moved are left out of the average.  ``nan`` where it cannot be estimated.
+    """
+    steps = chain.shape[0]
+    if steps < 4:
         return np.full(chain.shape[-1], np.nan)
+    x = chain - chain.mean(axis=0)
+    nfft = 1 << int(np.ceil(np.log2(2 * steps)))
+    spec = np.fft.rfft(x, n=nfft, axis=0)
+    acf = np.fft.irfft(spec.real**2 + spec.imag**2, n=nfft, axis=0)[:steps]
+    var = acf[0]
+    with np.errstate(invalid="ignore", divide="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        acf = np.where(var > 0, acf / np.where(var > 0, var, 1.0), np.nan)
+        f = np.nanmean(acf, axis=1) if np.any(var > 0) else np.full(acf.shape[::2], np.nan)
+    taus = 2.0 * np.cumsum(f, axis=0) - 1.0
+    ok = np.arange(steps)[:, None] >= c * taus
+    window = np.where(ok.any(axis=0), ok.argmax(axis=0), steps - 1)
+    return taus[window, np.arange(taus.shape[1])]
 
 
 def find_stuck_walkers(log_prob_post, acceptance, min_gap: float = 3.0):
