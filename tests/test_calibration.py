@@ -275,3 +275,75 @@ def test_cli_mixing_refused(capsys, card_path, sbc_ok, tmp_path):
     rc, err = _cli(capsys, "--model", str(card_path), "--sims", "3", "--seed", "99", "--duration", "60", "--fps", "10",
                    "--no-progress", "--out", str(out_pool))
     assert rc == 2 and len(err.splitlines()) == 1 and "different calibration run" in err
+
+
+def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    out = tmp_path / "interrupted"
+    cmd = [sys.executable, "-c", "from vida_bayes.cli import main; raise SystemExit(main())", "calibrate",
+           "--model", str(card_path), "--sims", "40", "--jobs", "2", "--seed", str(SEED),
+           "--duration", str(DURATION), "--fps", str(FPS), "--no-progress", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and len(list((out / "sims").glob("sim_*.json"))) < 2:
+            time.sleep(0.2)
+        assert proc.poll() is None, "the run ended before it could be interrupted"
+        proc.send_signal(signal.SIGINT)
+        t0 = time.time()
+        _, err = proc.communicate(timeout=30)
+        stopped_in = time.time() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and "Traceback" not in err
+    assert stopped_in < 10
+    kept = sorted((out / "sims").glob("sim_*.json"))
+    assert 2 <= len(kept) < 40
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["n_simulations"] == len(kept)
+    # no worker left running
+    children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+    assert not children
+    # rerunning continues: the kept records are not recomputed
+    s = run_calibration(card_path, len(kept), out, seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False)
+    assert s["n_new"] == 0
+    assert not [p for p in out.rglob("*") if ".tmp" in p.name]
+
+
+@pytest.mark.parametrize("name", ["sailboat_pitch", "cantilever_tree_vonkarman", "cantilever_tree"])
+def test_phenomenon_cards_draw_their_own_parameters_and_force(name):
+    """A phenomenon card's calibration draws the hull / sea / wind parameters too, and forces the
+    oscillator with the spectrum the model implies at the draw (knots times the phenomenon's gain)."""
+    from vida_bayes.calibration._sim import card_parameter_names
+    from vida_bayes.simulate._card import calibration_rest, prior_model, truth_from_prior
+
+    card = load_card(name)
+    duration, fps = 180.0, 10.0
+    model = prior_model(card, int(duration * fps), 1.0 / fps)
+    names = card_parameter_names(card, duration, fps)
+    assert names[: 5 + card.n_knots] == ["omega0", "gamma", "zeta", "f0", "sigma_noise"] + [f"log_psd_{k}" for k in range(card.n_knots)]
+    assert names[5 + card.n_knots :] == list(model.names[model.n_base :])
+    kwargs, theta = truth_from_prior(card, duration, fps, np.random.default_rng(4))
+    assert theta.shape == (model.ndim,) and np.isfinite(model(theta[None])[0] - model.log_likelihood(theta[None])[0])
+    f = model.spectrum.freq
+    gain, _ = model.log_gain(theta[None])
+    expected = model.B @ theta[3 : 3 + card.n_knots] + (0.0 if gain is None else gain[0])
+    finite = expected > -700  # a JONSWAP sea's cut-off below its peak underflows to 0
+    assert finite.sum() > len(f) // 2
+    assert np.allclose(np.log(kwargs["force_psd"](f[finite])), expected[finite])
+    # flat beyond Nyquist (the likelihood's alias terms assume it), zero at DC
+    assert kwargs["force_psd"](np.array([5.0, 40.0, 0.0])).tolist()[:2] == [kwargs["force_psd"](np.array([5.0]))[0]] * 2
+    assert kwargs["force_psd"](np.array([0.0]))[0] == 0.0
+    if card.phenomenon.kind == "wind":
+        assert calibration_rest(card).kind == "fixed"
+        if card.phenomenon.spectrum == "von_karman":
+            kappa, vbar, ti = (np.exp(theta[model.names.index(k)]) for k in
+                               ("log_kappa", "log_wind_mean_speed", "log_wind_turbulence_intensity"))
+            assert kwargs["force_mean"] == pytest.approx(kappa * vbar**2 * (1 + ti**2))
+    else:
+        assert gain is not None and {"log_hull_along", "log_draft"} <= set(names)

@@ -220,8 +220,9 @@ def write_report(out, card, cfg: dict, n_sims: int, provenance: dict) -> dict:
 
     out = Path(out)
     records = load_records(out, n_sims)
-    names = parameter_names(card.n_knots)
     ok = [r for r in records if r["status"] == "ok"]
+    # the records name what was ranked (a phenomenon card adds its sampled parameters)
+    names = list(ok[0]["parameters"]) if ok else parameter_names(card.n_knots)
     failed = [r for r in records if r["status"] != "ok"]
     params = summarise(records, names)
     hist_path = out / "history.json"

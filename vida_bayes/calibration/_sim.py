@@ -30,16 +30,26 @@ LEVELS = (0.5, 0.8, 0.9, 0.95)
 SCALARS = ("omega0", "gamma", "zeta", "f0", "sigma_noise")
 
 
-def parameter_names(n_knots: int) -> list[str]:
-    """Names of the calibrated quantities: the scalars, then ``log_psd_0 .. log_psd_{K-1}``."""
-    return list(SCALARS) + [f"log_psd_{k}" for k in range(n_knots)]
+def parameter_names(n_knots: int, extra_names=()) -> list[str]:
+    """Names of the calibrated quantities: the scalars, ``log_psd_0 .. log_psd_{K-1}``, then a phenomenon's."""
+    return list(SCALARS) + [f"log_psd_{k}" for k in range(n_knots)] + list(extra_names)
 
 
-def _flatten(p: dict, n_knots: int) -> dict:
-    """``{name: array}`` from :meth:`OscillatorModel.unpack` output (knots split out)."""
+def card_parameter_names(card, duration: float = 60.0, fps: float = 30.0) -> list[str]:
+    """:func:`parameter_names` for a card as its calibration fits it (phenomenon bound)."""
+    from ..simulate._card import prior_model
+
+    model = prior_model(card, int(round(duration * fps)), 1.0 / fps)
+    return parameter_names(model.n_knots, model.names[model.n_base :])
+
+
+def _flatten(p: dict, n_knots: int, extra_names=()) -> dict:
+    """``{name: array}`` from :meth:`OscillatorModel.unpack` output (knots split out, then the extras)."""
     out = {k: np.asarray(p[k], float) for k in SCALARS}
     for k in range(n_knots):
         out[f"log_psd_{k}"] = np.asarray(p["log_psd_knots"][..., k], float)
+    for name in extra_names:
+        out[name] = np.asarray(p[name], float)
     return out
 
 
@@ -151,22 +161,23 @@ def run_simulation(card, index: int, seed: int, duration: float, fps: float, mis
     try:
         from ..fit.run import fit_signal
         from ..simulate import simulate_oscillator
-        from ..simulate._card import truth_from_prior
+        from ..simulate._card import calibration_rest, truth_from_prior
 
         sim_rng, fit_seed, rank_rng = simulation_seeds(seed, index)
         rec["fit_seed"] = fit_seed
         kwargs, theta_true = truth_from_prior(card, duration, fps, sim_rng)
         sim = simulate_oscillator(duration=duration, fps=fps, rng=sim_rng, **kwargs)
         with _miscalibrated_model(miscalibrate):
-            fit = fit_signal(sim.y, 1.0 / fps, card, method="bayes", seed=fit_seed, progress=False)
+            fit = fit_signal(sim.y, 1.0 / fps, card, method="bayes", seed=fit_seed, progress=False, rest=calibration_rest(card))
         run = fit.run
         tau_max = float(np.nanmax(run.tau)) if np.all(np.isfinite(run.tau)) else float(run.n_steps) / 10
         step = max(1, int(math.ceil(tau_max / run.thin)))
         theta = fit.theta[:, ::step]  # (chains, draws, D), roughly independent
         flat = theta.reshape(-1, theta.shape[-1])
         model = fit.model
-        draws = _flatten(model.unpack(flat), model.n_knots)
-        truth = {k: float(v) for k, v in _flatten(model.unpack(theta_true), model.n_knots).items()}
+        extra = model.names[model.n_base :]
+        draws = _flatten(model.unpack(flat), model.n_knots, extra)
+        truth = {k: float(v) for k, v in _flatten(model.unpack(theta_true), model.n_knots, extra).items()}
         rec.update(ranks_and_coverage(draws, truth, rank_rng))
         rec["sampler"] = {
             "n_steps": int(run.n_steps),

@@ -261,8 +261,9 @@ def independence_weight(acceptance: float) -> float:
     return 0.0
 
 
-#: Longest warm-up, in stages of ``check_every`` steps (it usually ends after two).
+#: Longest warm-up, in stages of ``min(check_every, WARMUP_STAGE_STEPS)`` steps (it usually ends after two).
 MAX_WARMUP_STAGES = 8
+WARMUP_STAGE_STEPS = 250
 
 
 def _moves(proposal=None, weight: float = 0.0):
@@ -308,11 +309,12 @@ def run_emcee(
     # force knot standing in for tracking noise) can stay stranded; re-seed them from the others
     n_reset = 0
     proposal, weight, accept = None, 0.0, 0.0
+    stage_steps = min(settings.check_every, WARMUP_STAGE_STEPS)
     for stage in range(MAX_WARMUP_STAGES):
         sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, moves=_moves(proposal, weight), vectorize=True)
-        state = sampler.run_mcmc(state, settings.check_every, progress=False)
-        warm_chain = sampler.get_chain(discard=settings.check_every // 2)
-        warm = sampler.get_log_prob(discard=settings.check_every // 2)
+        state = sampler.run_mcmc(state, stage_steps, progress=False)
+        warm_chain = sampler.get_chain(discard=stage_steps // 2)
+        warm = sampler.get_log_prob(discard=stage_steps // 2)
         moved = np.any(np.diff(warm_chain, axis=0) != 0, axis=2).mean(axis=0)
         stuck, _ = find_stuck_walkers(warm, moved)
         good = np.setdiff1d(np.arange(n_walkers), stuck)

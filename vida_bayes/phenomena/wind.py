@@ -337,6 +337,18 @@ class WindPhenomenon(Phenomenon):
         var = var_u_mean / omega0_2**2 + np.exp(2 * theta[:, 2]) / model.n
         return mean, var
 
+    def simulation_force_mean(self, model, theta) -> float:
+        """Mean force (px/s²) of the model's generative process at one ``theta`` (calibration simulations).
+
+        ``kappa V̄² (1 + I²)`` for the von Kármán spectrum; for the free spectrum
+        the mean force is not a parameter (it follows from the data and the
+        rest position), so the simulations use none.
+        """
+        if self.spectrum != "von_karman":
+            return 0.0
+        kappa, vbar, ti, _ = (float(v[0]) for v in self.wind_parameters(model, np.atleast_2d(theta)))
+        return kappa * vbar**2 * (1 + ti**2)
+
     def mean_speed_model(self, model, theta):
         """``V̄`` (m/s) per walker from the mean force, the force variance and ``kappa`` (free spectrum)."""
         theta = np.atleast_2d(theta)

@@ -50,25 +50,97 @@ def truth_from_card(card: Card) -> dict:
     }
 
 
-def truth_from_prior(card: Card, duration: float, fps: float, rng: np.random.Generator) -> tuple[dict, np.ndarray]:
-    """Draw every sampled parameter from the card's prior (for calibration)."""
+def calibration_rest(card: Card):
+    """The rest position a calibration fit is given: the card's rule, or a known ``x_rest = 0`` for a wind card.
+
+    The wind card needs the user's rest position (``--rest``); in simulations
+    it is known exactly, as a user who measured it would pass ``--rest 0``.
+    """
+    from ..fit.run import RestSpec
+
+    if card.phenomenon is not None and card.phenomenon.kind == "wind":
+        return RestSpec(kind="fixed", value=0.0)
+    return RestSpec.from_card(card)
+
+
+def prior_model(card: Card, n: int, dt: float):
+    """The card's model on a record of ``n`` samples at ``dt`` (its geometry only), phenomenon bound.
+
+    The record itself is a placeholder (a sinusoid about 1, so a wind card's
+    check that the tip is downwind of the rest passes); prior draws and the
+    names of the sampled coordinates depend only on ``n``, ``dt`` and the card.
+    """
+    import copy
+
     from ..fit.model import OscillatorModel
+
+    y = 1.0 + 0.1 * np.sin(np.arange(n))
+    phenomenon = None
+    if card.phenomenon is not None:
+        phenomenon = copy.copy(card.phenomenon).bind(y, dt, calibration_rest(card), {})
+    return OscillatorModel(y, dt, card, phenomenon=phenomenon)
+
+
+def _model_force_psd(model, theta):
+    """``G_u(f)`` the model implies at ``theta``: knots, times the phenomenon's gain; flat beyond Nyquist.
+
+    Held at its Nyquist value above Nyquist, as the likelihood's alias terms assume.
+    """
+    from ..fit.spectrum import interpolation_matrix
+
+    f_nyq = 0.5 / model.dt
+    knots = np.asarray(theta[3 : 3 + model.n_knots], dtype=float)
+
+    def psd(f):
+        f = np.asarray(f, dtype=float)
+        out = np.zeros_like(f)
+        pos = f > 0
+        fe = np.minimum(f[pos], f_nyq)
+        log_g = interpolation_matrix(model.knots_hz, fe) @ knots
+        if model.phenomenon is not None:
+            gain, _ = model.phenomenon.log_gain(model, theta[None, :], omega=2 * np.pi * fe)
+            if gain is not None:
+                log_g = log_g + gain[0]
+        out[pos] = np.exp(log_g)
+        return out
+
+    return psd
+
+
+def truth_from_prior(card: Card, duration: float, fps: float, rng: np.random.Generator) -> tuple[dict, np.ndarray]:
+    """Draw every sampled parameter from the card's prior (for calibration).
+
+    Returns the simulator's arguments and ``theta``, the draw in the fit's
+    sampled coordinates.  For a phenomenon card ``theta`` includes its sampled
+    parameters (hull size, sea state, wind), and the force has the PSD the
+    model implies at the draw (:func:`_model_force_psd`) and its mean force
+    (zero unless the phenomenon sets one, e.g. the von Kármán wind's
+    ``kappa V̄² (1 + I²)``): the fit's own generative model, run in the time
+    domain.
+    """
     from ..fit.spectrum import knot_psd_function
 
     n = int(round(duration * fps))
-    # the model only needs the record's geometry here
-    model = OscillatorModel(np.sin(np.arange(n)), 1.0 / fps, card)
+    model = prior_model(card, n, 1.0 / fps)
     theta = model.sample_prior(rng, 1)[0]
     p = model.unpack(theta)
     x_rest = 0.0
-    if card.rest_kind != "data_mean":
+    if card.rest_kind != "data_mean" and model.phenomenon is None:
         x_rest = float(card.rest_prior.sample(rng))
+    force_mean = 0.0
+    if model.phenomenon is not None:
+        force_psd = _model_force_psd(model, theta)
+        if "x_rest" in model.names:
+            x_rest = float(theta[model.names.index("x_rest")])
+        force_mean = float(getattr(model.phenomenon, "simulation_force_mean", lambda m, t: 0.0)(model, theta))
+    else:
+        force_psd = knot_psd_function(model.knots_hz, p["log_psd_knots"])
     return {
         "omega0": float(p["omega0"]),
         "gamma": float(p["gamma"]),
         "sigma_noise": float(p["sigma_noise"]),
-        "force_psd": knot_psd_function(model.knots_hz, p["log_psd_knots"]),
-        "force_mean": 0.0,
+        "force_psd": force_psd,
+        "force_mean": force_mean,
         "x_rest": x_rest,
         "oversample": int(card.simulate.get("oversample", 8)),
     }, theta
