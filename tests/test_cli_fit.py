@@ -61,7 +61,7 @@ def test_fit_bayes_cli_end_to_end(sim_dir, tmp_path, capsys):
     from pathlib import Path
 
     base = (Path(__file__).resolve().parents[1] / "models" / "generic_oscillator.toml").read_text()
-    card.write_text(base.replace("max_steps = 30000", "max_steps = 1000"))
+    card.write_text(base.replace("max_steps = 30000", "max_steps = 250"))  # below min_steps: the cap is hit
     out = tmp_path / "fit"
     code, stdout, _ = _run(capsys, ["fit", str(sim_dir / "tracks.csv"), "--model", str(card), "--out", str(out),
                                     "--force-draws", "20", "--seed", "5"])

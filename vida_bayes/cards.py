@@ -19,6 +19,9 @@ from .priors import Prior, parse_prior
 #: Folder of the cards shipped with the project.
 MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 
+#: ``auto``: the tapered Whittle likelihood, switched to the debiased one when the resonance is
+#: narrow for the record (see :data:`vida_bayes.fit.run.AUTO_DEBIAS_DECAYS`).
+LIKELIHOODS = ("tapered_whittle", "debiased_whittle", "auto")
 _TOP_KEYS = {"card", "prior", "force_spectrum", "rest", "sampler", "simulate", "phenomenon", "likelihood"}
 _CARD_KEYS = {"name", "description", "signal", "signal_units"}
 _PRIOR_KEYS = {"omega0", "zeta", "gamma", "sigma_noise"}
@@ -218,8 +221,8 @@ def card_from_dict(raw: dict, path: Path | None = None) -> Card:
     lik = raw.get("likelihood", {})
     _check_keys(lik, {"kind"}, "likelihood")
     likelihood = lik.get("kind", "tapered_whittle")
-    if likelihood not in ("tapered_whittle", "debiased_whittle"):
-        raise VidaInputError(f"likelihood.kind: 'tapered_whittle' or 'debiased_whittle', got {likelihood!r}")
+    if likelihood not in LIKELIHOODS:
+        raise VidaInputError(f"likelihood.kind: one of {', '.join(LIKELIHOODS)}, got {likelihood!r}")
 
     rest = raw.get("rest", {})
     _check_keys(rest, _REST_KEYS, "rest")

@@ -155,6 +155,41 @@ def _fmt(x, spec=".3f"):
     return "—" if x is None else format(x, spec)
 
 
+#: Records are split at this many amplitude decay times ``gamma T / 2`` (the fit's light-damping warning).
+DECAYS_SPLIT = 15.0
+
+
+def coverage_by_decays(ok: list, names, duration: float) -> dict:
+    """90 % coverage per parameter in records holding fewer / at least :data:`DECAYS_SPLIT` decay times.
+
+    The Whittle likelihood is an asymptotic approximation: where the record is
+    short against the resonance's decay time (light damping) it is
+    over-confident, and this table shows it apart from the rest.
+    """
+    out = {}
+    for label, keep in ((f"decays<{DECAYS_SPLIT:g}", lambda d: d < DECAYS_SPLIT),
+                        (f"decays>={DECAYS_SPLIT:g}", lambda d: d >= DECAYS_SPLIT)):
+        sub = [r for r in ok if keep(r["parameters"]["gamma"]["truth"] * duration / 2)]
+        out[label] = {
+            "n": len(sub),
+            "coverage_0.9": {k: (float(np.mean([r["parameters"][k]["covered"]["0.9"] for r in sub])) if sub else None)
+                             for k in names},
+        }
+    return out
+
+
+def _regime_table(regimes: dict) -> str:
+    e = html.escape
+    labels = list(regimes)
+    names = list(regimes[labels[0]]["coverage_0.9"]) if labels else []
+    head = "".join(f"<th>{e(l.replace('decays', 'γT/2 '))} (n = {regimes[l]['n']})</th>" for l in labels)
+    rows = "".join(
+        f"<tr><td>{e(k)}</td>" + "".join(f"<td>{_fmt(regimes[l]['coverage_0.9'][k], '.2f')}</td>" for l in labels) + "</tr>"
+        for k in names
+    )
+    return f"<table><tr><th>parameter</th>{head}</tr>{rows}</table>"
+
+
 def _html(card, cfg, n_sims, summary, failed, files, provenance) -> str:
     e = html.escape
     rows = []
@@ -204,6 +239,11 @@ binomial interval around the nominal rate. Coverage cells show the observed rate
 <table><tr><th>parameter</th><th>KS p</th><th>χ² p</th>{''.join(f'<th>{lv:.0%}</th>' for lv in LEVELS)}<th>shape</th></tr>
 {''.join(rows)}</table>
 <ul>{acc}</ul>
+<h2>Coverage by record length against the decay time</h2>
+<p>90 % coverage in records holding fewer than / at least {DECAYS_SPLIT:g} amplitude decay times γT/2 (by the true γ).
+The Whittle likelihood is asymptotic: a record short against a light damping's decay time is where it is
+over-confident, and where <code>vida fit</code> warns.</p>
+{_regime_table(summary.get("coverage_by_decays", {}))}
 {figs}
 <h2>Failed simulations</h2>
 <p>Rerun one with <code>vida_bayes.calibration.run_simulation(card, index, seed, duration, fps)</code>; the full traceback is in
@@ -254,6 +294,7 @@ def write_report(out, card, cfg: dict, n_sims: int, provenance: dict) -> dict:
         "parameters": params,
         "failed": [{"index": r["index"], "seed": r["seed"], "error": (r.get("error") or "").strip().splitlines()[-1:]} for r in failed],
         "n_cap_hit": int(sum(r.get("sampler", {}).get("cap_hit", False) for r in ok)),
+        "coverage_by_decays": coverage_by_decays(ok, names, float(cfg["duration"])),
         "provenance": prov,
     }
     files = _plots(out, names, ok, cfg["n_rank_draws"])

@@ -61,13 +61,21 @@ class OscillatorModel:
         self.ndim = len(self.names)
         self.kernel = WhittleKernel(self.omega, self.power, self.B, self.dt, self.n)
         self.debiased = None
+        self.likelihood_kind = "tapered_whittle"
         if card.likelihood == "debiased_whittle":
-            freq_fine = np.arange(self.n + 1) / (2 * self.n * self.dt)
-            freq_fine[0] = freq_fine[1] / 2  # the DC sample of the spectrum (finite)
-            self._omega_fine = 2 * np.pi * freq_fine
-            self.debiased = DebiasedKernel(
-                self.omega, self.power, interpolation_matrix(self.knots_hz, freq_fine), freq_fine, self.dt, self.n
-            )
+            self.use_debiased()
+
+    def use_debiased(self) -> None:
+        """Switch to the debiased Whittle likelihood (the exact expected tapered periodogram)."""
+        if self.debiased is not None:
+            return
+        freq_fine = np.arange(self.n + 1) / (2 * self.n * self.dt)
+        freq_fine[0] = freq_fine[1] / 2  # the DC sample of the spectrum (finite)
+        self._omega_fine = 2 * np.pi * freq_fine
+        self.debiased = DebiasedKernel(
+            self.omega, self.power, interpolation_matrix(self.knots_hz, freq_fine), freq_fine, self.dt, self.n
+        )
+        self.likelihood_kind = "debiased_whittle"
 
     # -- unpacking -------------------------------------------------------------
     def unpack(self, theta) -> dict:

@@ -101,6 +101,7 @@ def to_inference_data(result, t=None, extra_posterior=None, attrs=None):
         "vida_bayes_format_version": FORMAT_VERSION,
         "vida_bayes_version": __version__,
         "card": model.card.name,
+        "likelihood": getattr(model, "likelihood_kind", "tapered_whittle"),
         "seed": int(result.seed),
         "dt": float(model.dt),
     }
@@ -204,6 +205,7 @@ def sampler_summary(result) -> dict:
         "walkers_excluded": [int(i) for i in result.walkers_excluded],
         "walkers_reseeded_in_warmup": int(run.n_reset),
         "moves": _moves_text(run),
+        "likelihood": getattr(result.model, "likelihood_kind", "tapered_whittle"),
         "independence_acceptance": float(getattr(run, "independence_acceptance", 0.0)),
         "settings": dataclasses.asdict(result.model.card.sampler),
         "map_log_prob": float(result.map_log_prob),
