@@ -9,7 +9,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 ORDER = ["track", "fit_likelihood", "fit_fit", "fit_scaling", "fit_accuracy", "phenomena", "report", "synth",
-         "calibration", "demo"]
+         "calibration", "calibration_runs", "demo"]
 TITLES = {
     "fit_likelihood": "Fit: likelihood cost against celerite2",
     "fit_fit": "Fit: wall time and effective samples per second against celerite2 + emcee",

@@ -262,12 +262,11 @@ def fit_signal(
             f"autocorrelation times long (tau = {tmax:.0f} steps); raise sampler.max_steps for a reliable posterior"
         )
     decays = float(np.median(np.exp(run.chain[run.burn_in :, :, 1]))) * n * dt / 2
-    if decays < AUTO_DEBIAS_DECAYS:
+    if decays < AUTO_DEBIAS_DECAYS and model.likelihood_kind == "tapered_whittle":
         result.warnings.append(
-            f"the record holds only {decays:.1f} amplitude decay times 2/gamma (fewer than {AUTO_DEBIAS_DECAYS:g}): "
-            "the Whittle likelihood is over-confident about such light damping (in calibration, 90 % intervals of "
-            "gamma covered the truth in about 70 % of these records, and tended to overstate it); take the damping "
-            "interval as too narrow, or record longer"
+            f"the record holds only {decays:.1f} amplitude decay times 2/gamma (fewer than {AUTO_DEBIAS_DECAYS:g}): the "
+            "taper's window blurs so narrow a resonance, which the tapered Whittle likelihood reads as damping; "
+            "use [likelihood] kind = \"auto\" or \"debiased_whittle\" in the card"
         )
     sl = slice(run.burn_in, None, run.thin)
     theta = np.swapaxes(run.chain[sl][:, good], 0, 1)  # (chains, draws, D)
