@@ -277,7 +277,9 @@ def test_cli_mixing_refused(capsys, card_path, sbc_ok, tmp_path):
     assert rc == 2 and len(err.splitlines()) == 1 and "different calibration run" in err
 
 
-def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_path):
+@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
+def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_path, signame):
+    """Ctrl-C (SIGINT) and `kill` (SIGTERM) both stop at once, keep what finished and write the report."""
     import signal
     import subprocess
     import sys
@@ -292,7 +294,7 @@ def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_pat
         while time.time() < deadline and len(list((out / "sims").glob("sim_*.json"))) < 2:
             time.sleep(0.2)
         assert proc.poll() is None, "the run ended before it could be interrupted"
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(getattr(signal, signame))
         t0 = time.time()
         _, err = proc.communicate(timeout=30)
         stopped_in = time.time() - t0
@@ -309,9 +311,10 @@ def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_pat
     # no worker left running
     children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
     assert not children
-    # rerunning continues: the kept records are not recomputed
-    s = run_calibration(card_path, len(kept), out, seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False)
-    assert s["n_new"] == 0
+    # rerunning continues: the kept records are not recomputed, only the gaps the pool left below them
+    done = sorted(int(p.stem.split("_")[1]) for p in kept)
+    s = run_calibration(card_path, done[-1] + 1, out, seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False)
+    assert s["n_new"] == done[-1] + 1 - len(done)
     assert not [p for p in out.rglob("*") if ".tmp" in p.name]
 
 
@@ -347,3 +350,27 @@ def test_phenomenon_cards_draw_their_own_parameters_and_force(name):
             assert kwargs["force_mean"] == pytest.approx(kappa * vbar**2 * (1 + ti**2))
     else:
         assert gain is not None and {"log_hull_along", "log_draft"} <= set(names)
+
+
+def test_a_dying_worker_does_not_fail_the_queue(card_path, tmp_path, monkeypatch):
+    """A worker process killed mid-run breaks the pool: the pool restarts and the queued simulations still run."""
+    import os
+
+    from vida_bayes.calibration import _runner
+
+    calls = {"n": 0}
+    real = _runner._new_pool
+
+    def pool_that_loses_a_worker(jobs):
+        ex = real(jobs)
+        calls["n"] += 1
+        if calls["n"] == 1:  # the first pool: kill one worker once it is busy
+            fut = ex.submit(os.getpid)
+            os.kill(fut.result(timeout=60), 9)
+        return ex
+
+    monkeypatch.setattr(_runner, "_new_pool", pool_that_loses_a_worker)
+    out = tmp_path / "broken"
+    s = run_calibration(card_path, 4, out, seed=SEED, duration=DURATION, fps=FPS, jobs=2, progress=False)
+    assert calls["n"] >= 2
+    assert s["n_simulations"] == 4 and s["n_failed"] == 0

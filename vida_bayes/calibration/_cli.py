@@ -30,6 +30,12 @@ def run(args) -> int:
 
     if args.sims < 1:
         raise VidaInputError(f"--sims must be >= 1, got {args.sims}")
+    import signal
+
+    def _terminate(signum, frame):  # `kill PID` stops like Ctrl-C: finished simulations kept, report written
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, _terminate)
     s = run_calibration(
         args.model,
         args.sims,

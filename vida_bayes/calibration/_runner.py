@@ -113,34 +113,79 @@ def _iter_serial(tasks):
         yield run_simulation(*t)
 
 
-def _iter_pool(tasks, jobs: int):
+def _new_pool(jobs: int):
     import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import ProcessPoolExecutor
 
     saved = {v: os.environ.get(v) for v in _THREAD_VARS}
     for v in _THREAD_VARS:
         os.environ[v] = "1"
     try:
-        ex = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_worker_init)
+        return ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_worker_init)
     finally:
         for v, old in saved.items():
             if old is None:
                 os.environ.pop(v, None)
             else:
                 os.environ[v] = old
-    futures = {ex.submit(run_simulation, *t): t for t in tasks}
-    try:
-        for fut in as_completed(futures):
-            try:
-                yield fut.result()
-            except Exception as exc:  # the worker process died (not an error in the fit)
-                yield _crashed(futures[fut], exc)
-    finally:
-        procs = list(getattr(ex, "_processes", {}).values() or [])
-        ex.shutdown(wait=False, cancel_futures=True)
-        for p in procs:  # stop simulations in flight at once (Ctrl-C); finished ones are on disk
-            if p.is_alive():
-                p.terminate()
+
+
+def _stop_pool(ex) -> None:
+    procs = list(getattr(ex, "_processes", {}).values() or [])
+    ex.shutdown(wait=False, cancel_futures=True)
+    for p in procs:  # stop simulations in flight at once (Ctrl-C); finished ones are on disk
+        if p.is_alive():
+            p.terminate()
+
+
+#: A simulation in flight when a worker process died this many times is recorded as failed.
+MAX_POOL_BREAKS = 2
+
+
+def _iter_pool(tasks, jobs: int):
+    """Run ``tasks`` on a local process pool, yielding records as they finish.
+
+    A worker process that dies (killed, out of memory) breaks the whole pool
+    and fails every pending future; the pool is then restarted and the
+    unfinished simulations are submitted again, so only a simulation caught in
+    :data:`MAX_POOL_BREAKS` breaks is recorded as failed — not the queue behind it.
+    """
+    from concurrent.futures import FIRST_COMPLETED, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    pending = list(tasks)
+    breaks: dict = {}
+    while pending:
+        ex = _new_pool(jobs)
+        futures = {ex.submit(run_simulation, *t): t for t in pending}
+        broken = False
+        try:
+            todo = set(futures)
+            while todo:
+                done, todo = wait(todo, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    task = futures[fut]
+                    try:
+                        rec = fut.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        continue
+                    except Exception as exc:  # pragma: no cover - run_simulation records its own errors
+                        rec = _crashed(task, exc)
+                    pending.remove(task)
+                    yield rec
+                if broken:
+                    break
+        finally:
+            _stop_pool(ex)
+        if broken:
+            # the pool hands work out in submission order (one call ahead per worker): only the first
+            # ``jobs + 1`` unfinished simulations can have been in a worker when it died
+            for task in list(pending[: jobs + 1]):
+                breaks[task[1]] = breaks.get(task[1], 0) + 1
+                if breaks[task[1]] >= MAX_POOL_BREAKS:
+                    pending.remove(task)
+                    yield _crashed(task, RuntimeError(f"a worker process died {MAX_POOL_BREAKS} times while this simulation was running"))
 
 
 def connect_dask(address: str, timeout: float = DASK_CONNECT_TIMEOUT_S):
