@@ -47,6 +47,7 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--seed", type=int, default=5)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--md", default=None, help="write the table as a Markdown fragment (e.g. reports/bench_calibration.md)")
     args = ap.parse_args(argv)
 
     from dask.distributed import LocalCluster
@@ -87,6 +88,28 @@ def main(argv=None) -> int:
     load = os.getloadavg()
     print(f"speed-up {args.workers[-1]} vs {args.workers[0]} worker(s): {results[-1]['speedup_vs_first']:.2f}x; "
           f"identical ranks: {same}; load average after: {load[0]:.2f} {load[1]:.2f} {load[2]:.2f}; cores: {os.cpu_count()}")
+    if args.md:
+        import numpy as np
+        import scipy
+
+        import vida_bayes
+
+        rec = f"the reduced test card (N = 600 at 10 fps)" if args.card == "small" else f"card {args.card} (N = {int(duration * fps)}: {duration:g} s at {fps:g} fps)"
+        rows = "\n".join(f"| {r['workers']} | {r['wall_s']:.1f} | {r['sims_per_min']:.2f} | {r['mean_sim_s']:.1f} | {r['report_s']:.1f} |" for r in results)
+        Path(args.md).write_text(
+            "## Calibration: throughput and speed-up on a Dask LocalCluster\n\n"
+            f"Script: `benchmarks/bench_calibration.py`. {args.sims} simulations of {rec}, run seed {args.seed}, on a fresh "
+            "`dask.distributed.LocalCluster(n_workers=W, threads_per_worker=1, processes=True)` per configuration, started "
+            "before the clock; the report is written afterwards and timed apart.\n\n"
+            "| workers | wall (s) | sims/min | mean time per simulation (s) | report afterwards (s) |\n|---|---|---|---|---|\n"
+            f"{rows}\n\n"
+            f"**Speed-up {args.workers[-1]} vs {args.workers[0]} worker(s): {results[-1]['speedup_vs_first']:.2f}×**; identical ranks in "
+            f"every configuration: {same} (seeds are per simulation). Load average after the run: {load[0]:.2f} "
+            f"on {os.cpu_count()} cores; at {results[-1]['sims_per_min']:.1f} sims/min, 200 simulations take "
+            f"{200 / results[-1]['sims_per_min']:.1f} min.\n\n"
+            f"Command: `python benchmarks/bench_calibration.py {' '.join(argv if argv is not None else sys.argv[1:])}` "
+            f"(vida_bayes {vida_bayes.__version__}, numpy {np.__version__}, scipy {scipy.__version__})\n"
+        )
     if args.json:
         Path(args.json).write_text(json.dumps({"card": str(args.card), "results": results, "identical_ranks": same,
                                                "loadavg": load, "cpu_count": os.cpu_count()}, indent=2) + "\n")

@@ -3,12 +3,16 @@
 * :func:`find_map` — several L-BFGS-B starts (the paper's estimates and
   perturbations of them), keeping the best: the Whittle surface has spurious
   optima at ``gamma -> 0`` (DESIGN.md) that a single start can fall into.
-* :func:`run_emcee` — an ``EnsembleSampler`` with differential-evolution moves
-  (``DEMove`` 0.8, ``DESnookerMove`` 0.2; about 4× the effective samples of the
-  default stretch move on this problem), walkers started in the Laplace
-  ellipse around the mode, run in chunks until the integrated autocorrelation
-  time is stable and the chain is ``tau_multiple`` times longer than it, up
-  to a cap.  Burn-in and thinning come from ``tau``.
+* :func:`run_emcee` — an ``EnsembleSampler`` started in the Laplace ellipse
+  around the mode.  An adaptive, discarded warm-up fits a
+  :class:`StudentTProposal` to the ensemble; the main run mixes its
+  independence Metropolis–Hastings proposals (as many as their measured
+  acceptance justifies, :func:`independence_weight`) with differential-evolution
+  moves (``DEMove``, ``DESnookerMove``; DE alone gave τ of 40–50 steps on 11
+  parameters, the mixture 5–15).  It runs in chunks until the integrated
+  autocorrelation time is stable and the chain is ``tau_multiple`` times
+  longer than it (and R-hat ≤ 1.01), up to a cap.  Burn-in and thinning come
+  from ``tau``.
 * :func:`find_stuck_walkers` — walkers whose mean log-probability stays far
   below the others' or that hardly ever move are reported and left out.
 """
@@ -281,10 +285,12 @@ def run_emcee(
 ) -> SamplerRun:
     """Sample until the autocorrelation time is stable and the chain ≥ ``tau_multiple`` τ, or the cap.
 
-    A discarded warm-up in two stages (differential evolution, then the full
-    mixture) re-seeds stranded walkers and fits the :class:`StudentTProposal`
-    to the ensemble; the main run then mixes independence proposals
-    (weight :data:`INDEPENDENCE_WEIGHT`) with ``DEMove`` and ``DESnookerMove``.
+    A discarded warm-up in stages of ``min(check_every, WARMUP_STAGE_STEPS)``
+    steps (differential evolution first, then the mixture) re-seeds stranded
+    walkers and refits the :class:`StudentTProposal` to the ensemble until two
+    stages agree (at most :data:`MAX_WARMUP_STAGES`); the main run then mixes
+    its independence proposals (:func:`independence_weight` of their measured
+    acceptance) with ``DEMove`` and ``DESnookerMove``.
 
     Parameters
     ----------
