@@ -271,7 +271,9 @@ class WindPhenomenon(Phenomenon):
             if rest_uncertain:
                 names.append("x_rest")
             offset = self.y_mean - self._rest_base()
-            if offset <= (-3 * rest.sd if rest_uncertain else 0.0):
+            # a record's mean scatters about the mean deflection (slow gusts): refuse only an offset
+            # well beyond that scatter, as a flipped axis or a wrong rest position gives
+            if offset < -(3 * rest.sd if rest_uncertain else 0.0) - 0.25 * float(np.std(y)):
                 raise VidaInputError(
                     f"--rest: the mean position is not downwind of the rest position (mean(x) - x_rest = {offset:.3g} px); "
                     "the drag pushes the tip towards +x: check --rest or flip the axis"
