@@ -155,11 +155,18 @@ def _iter_pool(tasks, jobs: int):
 
     pending = list(tasks)
     breaks: dict = {}
+    failed_starts = 0
     while pending:
         ex = _new_pool(jobs)
-        futures = {ex.submit(run_simulation, *t): t for t in pending}
         broken = False
         try:
+            try:
+                futures = {ex.submit(run_simulation, *t): t for t in pending}
+            except BrokenProcessPool:  # a worker died before any simulation was handed out
+                failed_starts += 1
+                if failed_starts >= 3:
+                    raise RuntimeError("the local process pool broke three times before it could start a simulation")
+                continue
             todo = set(futures)
             while todo:
                 done, todo = wait(todo, return_when=FIRST_COMPLETED)
