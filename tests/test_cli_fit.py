@@ -107,6 +107,8 @@ def test_bad_inputs(sim_dir, tmp_path, capsys):
     _bad(capsys, ["fit", str(good), "--model", str(tmp_path / "empty.toml"), "--out", str(out)], out, "empty")
     (tmp_path / "improper.toml").write_text(base + "\n[rest]\n" if False else base.replace('kind = "data_mean"', 'kind = "absolute"\nprior = {dist = "normal", mean = 0, sd = 0}'))
     _bad(capsys, ["fit", str(good), "--model", str(tmp_path / "improper.toml"), "--out", str(out)], out, "improper")
+    (tmp_path / "screen.toml").write_text(base.replace("screen_draws = 0 ", "screen_draws = -5 "))
+    _bad(capsys, ["fit", str(good), "--model", str(tmp_path / "screen.toml"), "--out", str(out)], out, "sampler.screen_draws")
     _bad(capsys, ["fit", str(good), "--model", "no_such_card", "--out", str(out)], out, "not found")
     _bad(capsys, ["simulate", "--duration", "-1", "--out", str(out)], out, "must be > 0")
 

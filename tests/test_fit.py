@@ -121,3 +121,36 @@ def test_cap_is_reported(quick_card):
     res = fit_signal(r.y, 1 / FPS, quick_card, seed=1)
     assert res.run.cap_hit
     assert any("cap" in w for w in res.warnings)
+
+
+def test_screened_staged_search_finds_a_boat_resonance_the_peaks_miss():
+    """A sailboat_pitch prior draw (calibration seed 2025, simulation 1: f0 0.78 Hz, T_p 9.8 s)
+    on which the periodogram-peak starts end in a mode hundreds of nats below the truth;
+    the screened, staged search reaches the truth's log posterior and its resonance."""
+    import copy
+
+    from vida_bayes.calibration._sim import simulation_seeds
+    from vida_bayes.cards import load_card
+    from vida_bayes.fit import run as fit_run
+    from vida_bayes.fit.model import OscillatorModel
+    from vida_bayes.fit.paper import paper_estimate
+    from vida_bayes.fit.sampler import find_map
+    from vida_bayes.simulate import simulate_oscillator
+    from vida_bayes.simulate._card import calibration_rest, truth_from_prior
+
+    card = load_card("sailboat_pitch")
+    sim_rng, fit_seed, _ = simulation_seeds(2025, 1)
+    kwargs, theta_true = truth_from_prior(card, 180.0, 10.0, sim_rng)
+    y = simulate_oscillator(duration=180.0, fps=10.0, rng=sim_rng, **kwargs).y
+    rest = calibration_rest(card) or fit_run.RestSpec.from_card(card)
+    model = OscillatorModel(y, 0.1, card, phenomenon=copy.copy(card.phenomenon).bind(y, 0.1, rest, {}))
+    paper = paper_estimate(y, 0.1)
+    rng = np.random.default_rng(fit_seed)
+    lp_true = model(theta_true[None])[0]
+    starts = fit_run._starts(model, paper, card.sampler.n_starts, rng)
+    _, lp_peaks, _ = find_map(model, starts)
+    assert lp_peaks < lp_true - 100  # the hard case this search exists for
+    starts += fit_run.screened_starts(model, paper, card.sampler.screen_draws, rng)
+    best, lp_best, _ = fit_run.staged_map(model, starts)
+    assert lp_best >= lp_true - 2
+    assert abs(best[0] - theta_true[0]) < 0.05  # ln omega0 within 5 %

@@ -35,6 +35,7 @@ _SAMPLER_DEFAULTS = {
     "tau_multiple": 50.0,
     "tau_rtol": 0.05,
     "n_starts": 12,
+    "screen_draws": 0,
 }
 _SIM_KEYS = {"omega0", "zeta", "gamma", "sigma_noise", "x_rest", "force_mean", "force_psd", "oversample"}
 _SIM_PSD_KEYS = {"kind", "level", "corner_hz", "slope"}
@@ -51,6 +52,8 @@ class SamplerSettings:
     tau_multiple: float = 50.0
     tau_rtol: float = 0.05
     n_starts: int = 12
+    #: prior draws screened for extra optimiser starts (0: none); see :func:`vida_bayes.fit.run.screened_starts`
+    screen_draws: int = 0
 
 
 @dataclass
@@ -239,7 +242,9 @@ def card_from_dict(raw: dict, path: Path | None = None) -> Card:
     _check_keys(stab, set(_SAMPLER_DEFAULTS), "sampler")
     settings = {}
     for key, default in _SAMPLER_DEFAULTS.items():
-        settings[key] = _number(stab, key, "sampler", default, positive=True, integer=isinstance(default, int))
+        settings[key] = _number(stab, key, "sampler", default, positive=key != "screen_draws", integer=isinstance(default, int))
+    if settings["screen_draws"] < 0:
+        raise VidaInputError(f"sampler.screen_draws: must be >= 0, got {settings['screen_draws']}")
     sampler = SamplerSettings(**settings)
     phen = raw.get("phenomenon")
     phenomenon = None

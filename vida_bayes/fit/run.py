@@ -177,6 +177,75 @@ def _starts(model: OscillatorModel, paper: PaperEstimate, n_starts: int, rng: np
     return starts
 
 
+#: Screened prior draws kept as optimiser starts (distinct in ``ln omega0`` by :data:`SCREEN_SEPARATION`).
+SCREEN_KEEP = 6
+SCREEN_SEPARATION = 0.1
+#: Iterations of the first, ``(omega0, gamma)``-fixed stage of a staged start, and how many starts go on.
+STAGE_ITER = 60
+STAGE_KEEP = 4
+
+
+def screened_starts(model: OscillatorModel, paper: PaperEstimate, n_draws: int, rng: np.random.Generator, keep: int = SCREEN_KEEP):
+    """The best of ``n_draws`` prior draws, each rescaled to the data's variance, as optimiser starts.
+
+    A boat's posterior has modes in which the resonance and the wave peak trade
+    places; the periodogram's peaks alone miss a resonance the hull barely
+    drives (measured on ``sailboat_pitch`` prior draws: the optimiser ended 55–890
+    nats below the truth in 3 of 10 simulations).  Each draw gets the data's
+    noise level and knots at zero, and its force scale (the phenomenon's
+    :meth:`scale_coordinate`, else the knots) set so that the expected
+    periodogram sums to the observed one; draws are ranked by log posterior
+    and kept when their ``ln omega0`` differ by at least :data:`SCREEN_SEPARATION`.
+    """
+    theta = model.sample_prior(rng, n_draws)
+    theta[:, 3 : 3 + model.n_knots] = 0.0 if model.phenomenon is not None else model.card.level_prior.a
+    _, _, s_c = model.clip_to_prior(paper.omega0, paper.gamma, max(paper.sigma_noise, 1e-12))
+    theta[:, 2] = np.log(s_c)
+    lam, force_part = model.expected_power(theta)
+    noise = (lam - force_part).sum(axis=1)
+    total = float(model.power.sum())
+    with np.errstate(divide="ignore", invalid="ignore"):
+        log_c = np.log(np.maximum(total - noise, 0.05 * total) / force_part.sum(axis=1))
+    log_c = np.where(np.isfinite(log_c), log_c, 0.0)
+    scale = model.phenomenon.scale_coordinate(model) if model.phenomenon is not None else None
+    if scale is None:
+        theta[:, 3 : 3 + model.n_knots] += log_c[:, None]
+    else:
+        theta[:, scale[0]] += log_c / scale[1]
+    lp = model(theta)
+    picked = []
+    for j in np.argsort(-lp):
+        if not np.isfinite(lp[j]) or len(picked) >= keep:
+            break
+        if all(abs(theta[j, 0] - theta[k, 0]) >= SCREEN_SEPARATION for k in picked):
+            picked.append(j)
+    return [theta[j] for j in picked]
+
+
+def staged_map(model: OscillatorModel, starts):
+    """:func:`find_map` after a first stage that holds ``(omega0, gamma)`` at each start's values.
+
+    Started at a candidate resonance with the spectrum's and hull's parameters
+    at their prior medians, a free optimiser drifts to the nearest mode that
+    explains the periodogram's biggest features, often with the resonance
+    moved onto the wave peak; fitting the rest first keeps each candidate
+    resonance in the race.  The :data:`STAGE_KEEP` best after the stage are
+    optimised freely.
+    """
+    first = []
+    for x0 in starts:
+        bounds = [(None, None)] * model.ndim
+        bounds[0], bounds[1] = (x0[0], x0[0]), (x0[1], x0[1])
+        try:
+            x1, lp1, _ = find_map(model, [x0], bounds=bounds, maxiter=STAGE_ITER)
+        except RuntimeError:  # no finite start
+            continue
+        first.append((lp1, x1))
+    first.sort(key=lambda r: -r[0])
+    best, best_lp, results = find_map(model, [x for _, x in first[:STAGE_KEEP]])
+    return best, best_lp, results + [(lp, x) for lp, x in first[STAGE_KEEP:]]
+
+
 def fit_signal(
     y,
     dt: float,
@@ -233,7 +302,11 @@ def fit_signal(
     # the arrays are (walkers, bins) and (11, 11): BLAS threads only contend for the cores
     with threadpool_limits(limits=1, user_api="blas"):
         starts = _starts(model, paper, settings.n_starts, rng)
-        best, best_lp, all_results = find_map(model, starts)
+        if settings.screen_draws > 0:
+            starts += screened_starts(model, paper, settings.screen_draws, rng)
+            best, best_lp, all_results = staged_map(model, starts)
+        else:
+            best, best_lp, all_results = find_map(model, starts)
         if card.likelihood == "auto" and np.exp(best[1]) * n * dt / 2 < AUTO_DEBIAS_DECAYS:
             # a resonance narrow for the record: the taper's window blurs it, which the plain
             # Whittle likelihood reads as extra damping; the debiased one models the blur

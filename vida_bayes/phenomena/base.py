@@ -75,6 +75,11 @@ class Phenomenon:
     def log_gain(self, model, theta, omega=None):
         return None, None
 
+    def scale_coordinate(self, model):
+        """``(index, power)``: the force PSD is proportional to ``exp(power * theta[index])``, or ``None``
+        when the knots set the scale (used to match a start's variance to the data's)."""
+        return None
+
     def extra_loglike(self, model, theta):
         return np.zeros(np.atleast_2d(theta).shape[0])
 

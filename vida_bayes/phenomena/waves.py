@@ -144,6 +144,10 @@ class WavePhenomenon(Phenomenon):
         a = self.median("added_inertia") if added is None else np.asarray(added)[:, None]
         return hull_transfer(omega[None, :], la, d, h, a)
 
+    def scale_coordinate(self, model):
+        # G_eta is proportional to H_s^2 (JONSWAP); the free spectrum's knots carry the scale themselves
+        return (model.n_base + 2, 2.0) if self.spectrum == "jonswap" else None
+
     def log_gain(self, model, theta, omega=None):
         t = self.transfer(model, theta, omega=omega)
         with np.errstate(divide="ignore"):
