@@ -2,7 +2,7 @@
 
     python benchmarks/bench_phenomena.py [--wind-sims 40] [--wave-sims 40] [--cdip]
 
-Writes reports/bench_phenomena.md.  Each simulation uses the card's own truth
+Writes reports/bench_phenomena_<part>.md (wind, wind_prior, waves, cdip).  Each simulation uses the card's own truth
 ([simulate] and [phenomenon.simulate]) with a different seed, fitted as users
 fit (`vida fit`, same settings).
 """
@@ -145,6 +145,7 @@ median = 1.3
 sigma = 0.15
 [sampler]
 n_walkers = 32
+screen_draws = 1000
 [simulate]
 omega0 = 0.6
 zeta = 0.15
@@ -204,40 +205,52 @@ def main():
     n_wave = int(args[args.index("--wave-sims") + 1]) if "--wave-sims" in args else 40
     t0 = time.perf_counter()
     tmp = Path(tempfile.mkdtemp())
-    out = ["## Phenomena: wind and waves", ""]
+    cmd = "python benchmarks/bench_phenomena.py " + " ".join(args)
+    written = []
+
+    def write(part, lines):
+        # one fragment per part, so that a run of one part keeps the others' figures
+        lines = lines + [f"Command: `{cmd}` ({time.strftime('%Y-%m-%d')}, {time.perf_counter() - t0:.0f} s on the 2-core machine)."]
+        path = ROOT / "reports" / f"bench_phenomena_{part}.md"
+        path.write_text(f"<!-- produced by: {cmd} -->\n" + "\n".join(lines) + "\n")
+        written.append(path)
+        print("\n".join(lines))
+
     if n_wind:
         from_prior = "--from-prior" in args
         w = wind(n_wind, tmp, from_prior)
         cov = np.mean([r["covered"] for r in w])
         kappa = ("kappa drawn from its prior for each simulation" if from_prior
                  else "kappa at its prior median, so coverage above nominal is expected")
-        out += [f"**Wind** ({n_wind} simulated trees, cantilever_tree card truth, von Kármán wind 6 m/s, {kappa}, seeds 1000+i, "
-                "rest position given): ",
-                f"90 % interval of the mean wind speed covers the truth in {cov:.2f} of the simulations "
-                f"(binomial sd {np.sqrt(0.09 / n_wind):.2f}); median relative width {np.median([r['rel_width'] for r in w]):.2f}; "
-                f"true V(t) inside the 90 % band at {np.median([r['inside_band'] for r in w]):.2f} of time samples (median over simulations, "
-                f"range {min(r['inside_band'] for r in w):.2f}–{max(r['inside_band'] for r in w):.2f}).", ""]
+        write("wind_prior" if from_prior else "wind", [
+            f"**Wind** ({n_wind} simulated trees, cantilever_tree card truth, von Kármán wind 6 m/s, {kappa}, seeds 1000+i, "
+            "rest position given): ",
+            f"90 % interval of the mean wind speed covers the truth in {cov:.2f} of the simulations "
+            f"(binomial sd {np.sqrt(0.09 / n_wind):.2f}); median relative width {np.median([r['rel_width'] for r in w]):.2f}; "
+            f"true V(t) inside the 90 % band at {np.median([r['inside_band'] for r in w]):.2f} of time samples (median over simulations, "
+            f"range {min(r['inside_band'] for r in w):.2f}–{max(r['inside_band'] for r in w):.2f})."])
     if n_wave:
-        v = wave_rows = waves(n_wave, tmp)
-        out += [f"**Waves** ({n_wave} simulated boats, sailboat_pitch card, JONSWAP H_s = 1 m, T_p = 6 s, 120 s at 10 fps): "
-                f"90 % interval of H_s (over the hull's visible band) covers the band-limited truth in "
-                f"{np.mean([r['covered_visible'] for r in v]):.2f}; the JONSWAP H_s parameter covers 1 m in "
-                f"{np.mean([r['covered_jonswap_hs'] for r in v]):.2f}; omega0 covered in {np.mean([r['omega0_covered'] for r in v]):.2f}.", ""]
+        v = waves(n_wave, tmp)
+        write("waves", [
+            f"**Waves** ({n_wave} simulated boats, sailboat_pitch card, JONSWAP H_s = 1 m, T_p = 6 s, 120 s at 10 fps): "
+            f"90 % interval of H_s (over the hull's visible band) covers the band-limited truth in "
+            f"{np.mean([r['covered_visible'] for r in v]):.2f}; the JONSWAP H_s parameter covers 1 m in "
+            f"{np.mean([r['covered_jonswap_hs'] for r in v]):.2f}; omega0 covered in {np.mean([r['omega0_covered'] for r in v]):.2f} "
+            f"(binomial sd {np.sqrt(0.09 / n_wave):.2f})."])
     if "--cdip" in args and (DATA / "cdip067_waves.nc").is_file():
         c = cdip(tmp)
-        out += ["**Real waves** (CDIP 067 buoy, longest segment without the gap: "
-                f"{c['segment_s']:.0f} s, first {c['duration_s']:.0f} s used, driving a simulated 150 m ship pitching at 0.6 rad/s, "
-                f"its mast angle fitted with a JONSWAP wave card):", "",
-                "| quantity | posterior 5 % / 50 % / 95 % | buoy's own | from the record |", "|---|---|---|---|",
-                f"| H_s over the hull's visible band {c['visible_band_hz'][0]:.3f}–{c['visible_band_hz'][1]:.3f} Hz (m) | "
-                f"{c['hs']['q05']:.2f} / {c['hs']['q50']:.2f} / {c['hs']['q95']:.2f} | {c['hs_buoy'][0]:.2f}–{c['hs_buoy'][1]:.2f} | 4 std(eta) = {c['hs_4std_record']:.2f} |",
-                f"| JONSWAP H_s (m) | {c['jonswap_hs']['q05']:.2f} / {c['jonswap_hs']['q50']:.2f} / {c['jonswap_hs']['q95']:.2f} | | |",
-                f"| peak period (s) | {c['tp']['q05']:.1f} / {c['tp']['q50']:.1f} / {c['tp']['q95']:.1f} | {c['tp_buoy'][0]:.1f}–{c['tp_buoy'][1]:.1f} | |",
-                f"| JONSWAP T_p (s) | {c['jonswap_tp']['q05']:.1f} / {c['jonswap_tp']['q50']:.1f} / {c['jonswap_tp']['q95']:.1f} | | |", ""]
-    cmd = "python benchmarks/bench_phenomena.py " + " ".join(args)
-    out += [f"Command: `{cmd}` ({time.strftime('%Y-%m-%d')}, {time.perf_counter() - t0:.0f} s on the 2-core machine)."]
-    (ROOT / "reports" / "bench_phenomena.md").write_text("\n".join(out) + "\n")
-    print("\n".join(out))
+        write("cdip", [
+            "**Real waves** (CDIP 067 buoy, longest segment without the gap: "
+            f"{c['segment_s']:.0f} s, first {c['duration_s']:.0f} s used, driving a simulated 150 m ship pitching at 0.6 rad/s, "
+            f"its mast angle fitted with a JONSWAP wave card):", "",
+            "| quantity | posterior 5 % / 50 % / 95 % | buoy's own | from the record |", "|---|---|---|---|",
+            f"| H_s over the hull's visible band {c['visible_band_hz'][0]:.3f}–{c['visible_band_hz'][1]:.3f} Hz (m) | "
+            f"{c['hs']['q05']:.2f} / {c['hs']['q50']:.2f} / {c['hs']['q95']:.2f} | {c['hs_buoy'][0]:.2f}–{c['hs_buoy'][1]:.2f} | 4 std(eta) = {c['hs_4std_record']:.2f} |",
+            f"| JONSWAP H_s (m) | {c['jonswap_hs']['q05']:.2f} / {c['jonswap_hs']['q50']:.2f} / {c['jonswap_hs']['q95']:.2f} | | |",
+            f"| peak period (s) | {c['tp']['q05']:.1f} / {c['tp']['q50']:.1f} / {c['tp']['q95']:.1f} | {c['tp_buoy'][0]:.1f}–{c['tp_buoy'][1]:.1f} | |",
+            f"| JONSWAP T_p (s) | {c['jonswap_tp']['q05']:.1f} / {c['jonswap_tp']['q50']:.1f} / {c['jonswap_tp']['q95']:.1f} | | |", ""])
+    for path in written:
+        print(f"wrote {path}", file=sys.stderr)
 
 
 if __name__ == "__main__":

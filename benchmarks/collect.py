@@ -8,14 +8,18 @@ only concatenates them in pipeline order, so the figures are never copied by han
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-ORDER = ["track", "fit_likelihood", "fit_fit", "fit_scaling", "fit_accuracy", "phenomena", "report", "synth",
+ORDER = ["track", "fit_likelihood", "fit_fit", "fit_scaling", "fit_accuracy", "phenomena_wind", "phenomena_wind_prior",
+         "phenomena_waves", "phenomena_cdip", "report", "synth",
          "calibration", "calibration_runs", "demo"]
 TITLES = {
     "fit_likelihood": "Fit: likelihood cost against celerite2",
     "fit_fit": "Fit: wall time and effective samples per second against celerite2 + emcee",
     "fit_scaling": "Fit: cost against record length",
     "fit_accuracy": "Fit: accuracy against the paper's estimator",
-    "phenomena": "Phenomena: wind and waves",
+    "phenomena_wind": "Phenomena: wind from simulated trees",
+    "phenomena_wind_prior": "Phenomena: wind from simulated trees, wind scale from its prior",
+    "phenomena_waves": "Phenomena: waves from simulated boats",
+    "phenomena_cdip": "Phenomena: real waves (CDIP 067) through a simulated ship",
     "synth": "Synthesis",
 }
 HEADER = """# Benchmarks
