@@ -52,27 +52,49 @@ def _celerite_loglike(y, dt, sigma):
     return ll
 
 
+def _per_call(f, reps, rounds=5):
+    """Median over ``rounds`` of the mean time of ``reps`` calls of ``f`` (s), after a warm-up round."""
+    f()
+    times = []
+    for _ in range(rounds + 1):
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            f()
+        times.append((time.perf_counter() - t0) / reps)
+    return float(np.median(times[1:]))
+
+
 def likelihood():
+    from threadpoolctl import threadpool_limits
+
     card = load_card("generic_oscillator")
     r = simulate_oscillator(5.0, 0.4, red_psd(2000.0, 0.3, 5 / 3), 60, FPS, 0.05, rng=1)
     model = OscillatorModel(r.y, 1 / FPS, card)
-    theta = model.sample_prior(np.random.default_rng(0), 24)
-    reps = 400
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        model(theta)
-    whittle = (time.perf_counter() - t0) / reps / 24
+    debiased = OscillatorModel(r.y, 1 / FPS, card)
+    debiased.use_debiased()
+    w = 24
+    theta = model.sample_prior(np.random.default_rng(0), w)
     ll = _celerite_loglike(r.y, 1 / FPS, 0.05)
-    reps_c = 300
-    t0 = time.perf_counter()
-    for i in range(reps_c):
-        ll(2.0, np.log(5.0) + 1e-6 * i, np.log(6.0), np.log(0.05))
-    cel = (time.perf_counter() - t0) / reps_c
+    state = {"i": 0}
+
+    def celerite_call():
+        state["i"] += 1
+        ll(2.0, np.log(5.0) + 1e-6 * state["i"], np.log(6.0), np.log(0.05))
+
+    # as `vida fit` runs (one BLAS thread: the arrays are small); warm-up round excluded; the three
+    # are timed in turn, three times, and each figure is the median (the machine is shared)
+    with threadpool_limits(limits=1, user_api="blas"):
+        runs = [(_per_call(lambda: model(theta), 400) / w, _per_call(lambda: debiased(theta), 100) / w,
+                 _per_call(celerite_call, 300)) for _ in range(3)]
+    whittle, deb, cel = np.median(np.array(runs), axis=0)
     _write(
         "likelihood",
-        "| N | vida_bayes Whittle (per walker-evaluation, 24 walkers) | celerite2 SHOTerm GP (per evaluation) | ratio |\n"
-        "|---|---|---|---|\n"
-        f"| 1800 | {whittle * 1e6:.1f} µs | {cel * 1e6:.0f} µs | {cel / whittle:.1f}× |",
+        "Log-posterior cost per walker-evaluation (24 walkers, N = 1800, the prior included) against one\n"
+        "evaluation of celerite2's SHOTerm GP likelihood on the same record, in the same run.\n\n"
+        "| N | likelihood | vida_bayes (per walker-evaluation) | celerite2 SHOTerm GP (per evaluation) | ratio |\n"
+        "|---|---|---|---|---|\n"
+        f"| 1800 | tapered Whittle | {whittle * 1e6:.1f} µs | {cel * 1e6:.0f} µs | {cel / whittle:.1f}× |\n"
+        f"| 1800 | debiased Whittle | {deb * 1e6:.1f} µs | {cel * 1e6:.0f} µs | {cel / deb:.1f}× |",
     )
 
 

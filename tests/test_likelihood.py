@@ -120,3 +120,68 @@ def test_debiased_likelihood_follows_leakage_where_the_plain_one_cannot():
     assert np.mean(acc[low] / plain[0][low]) > 10
     band = (f > 0.1) & (f < 0.5)
     assert 0.8 < np.mean(acc[band] / debiased[0][band]) < 1.25
+
+
+def _kernel_case(fps=FPS, n=N):
+    from vida_bayes.cards import load_card
+
+    r = simulate_oscillator(5.0, 0.4, red_psd(2000.0, 0.3, 5 / 3), n / fps, fps, 0.05, rng=3)
+    return OscillatorModel(r.y[:n], 1 / fps, load_card("generic_oscillator"))
+
+
+def test_whittle_kernel_fallback_walkers_equal_the_reference():
+    """Walkers outside the fast path's accuracy bound go through the reference functions."""
+    from vida_bayes.fit.likelihood import FAST_Q2_MAX, WhittleKernel
+
+    model = _kernel_case()
+    theta = model.sample_prior(np.random.default_rng(5), 8)
+    o0, g, s, L = np.exp(theta[:, 0]), np.exp(theta[:, 1]), np.exp(theta[:, 2]), theta[:, 3 : 3 + model.n_knots]
+    o0[1], g[1] = 5.0, 5.0 / (2 * np.sqrt(FAST_Q2_MAX))  # quality factor 1000: slow walker
+    o0[2] = 1.2 * np.pi * FPS  # omega0 above Nyquist: slow walker
+    g[3] = np.nan  # NaN -> -inf
+    L[4] = 800.0  # exp overflows -> -inf, as the reference
+    s[5] = 0.0  # no noise: still finite
+    gain = np.random.default_rng(1).normal(0, 2, (8, len(model.omega)))
+    gain_nyq = np.random.default_rng(2).normal(0, 2, 8)
+    for aliases in (True, False):
+        k = WhittleKernel(model.omega, model.power, model.B, model.dt, model.n, aliases=aliases)
+        for gn in ((None, None), (gain, gain_nyq)):
+            ll = k.loglike(o0, g, s, L, *gn)
+            log_psd = L @ model.B.T + (0 if gn[0] is None else gn[0])
+            log_nyq = L[:, -1] + (0 if gn[1] is None else gn[1])
+            with np.errstate(all="ignore"):
+                lam, _ = model_spectrum(model.omega, o0, g, s, log_psd, log_nyq, model.dt, model.n, aliases=aliases)
+                ref = whittle_loglike(model.power, lam)
+            assert ll[3] == -np.inf and ll[4] == -np.inf and ref[3] == -np.inf
+            fin = np.isfinite(ref)
+            assert np.array_equal(fin, np.isfinite(ll))
+            assert np.allclose(ll[fin], ref[fin], rtol=1e-10, atol=0)
+            assert np.allclose(ll[[1, 2]], ref[[1, 2]], rtol=1e-13, atol=0)  # computed by the reference itself
+            single = np.array([k.loglike(o0[i : i + 1], g[i : i + 1], s[i : i + 1], L[i : i + 1],
+                                         *(None if a is None else a[i : i + 1] for a in gn))[0] for i in range(8)])
+            assert np.allclose(single[fin], ll[fin], rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("n", [N, N - 1])  # even N folds the second DCT, odd N does not
+def test_debiased_kernel_equals_its_reference(n):
+    model = _kernel_case(n=n)
+    model.use_debiased()
+    d = model.debiased
+    theta = model.sample_prior(np.random.default_rng(7), 12)
+    p = model.unpack(theta)
+    o0, g = p["omega0"].copy(), p["gamma"].copy()
+    o0[1], g[1] = 5.0, 5e-3  # quality factor 1000: the reference path
+    lf = p["log_psd_knots"] @ d.B_fine.T
+    args = (o0, g, p["sigma_noise"], lf, p["log_psd_knots"][:, -1])
+    e, er = d.expected(*args), d.expected_reference(*args)
+    # the transforms' rounding is ~1e-16 of each walker's largest value; the smallest bins lie 1e-11 below it
+    assert np.all(np.abs(e - er) <= 1e-12 * er.max(axis=1, keepdims=True))
+    assert np.array_equal(e[1], er[1])
+    ref = whittle_loglike(model.power, er)
+    assert np.allclose(d.loglike(*args), ref, rtol=1e-6, atol=0)
+    assert np.allclose(d.whittle(er), ref, rtol=1e-12, atol=0)
+    full = model.log_likelihood(theta)
+    assert np.all(np.isfinite(full))
+    with np.errstate(all="ignore"):
+        bad = d.loglike(np.full(2, np.nan), g[:2], p["sigma_noise"][:2], lf[:2], args[4][:2])
+    assert np.all(bad == -np.inf)

@@ -27,6 +27,7 @@ Everything is vectorised over a leading walker axis.
 from __future__ import annotations
 
 import numpy as np
+from scipy.fft import dct
 from scipy.signal.windows import tukey
 
 #: Fraction of the record tapered (split between both ends).
@@ -108,14 +109,88 @@ def whittle_loglike(power, lam) -> np.ndarray:
     return np.where(np.isfinite(ll), ll, -np.inf)
 
 
+#: Fast-path limit on ``(omega0 / gamma)²``.  The kernels expand ``|H|^-2`` as
+#: ``w^4 + (gamma² - 2 omega0²) w² + omega0^4``, whose rounding error near the
+#: resonance is ``~ 4 eps (omega0 / gamma)²`` relative (1e-9 at a quality factor of
+#: 500; every card's prior stops at 50); walkers beyond it, or with ``omega0`` above
+#: Nyquist (where the aliases resonate too), are computed by the reference functions.
+FAST_Q2_MAX = 2.5e5
+
+
+def _oscillator_features(w2, scale):
+    """``[w^4, w^2, 1] / scale``, shape (3, M): ``coef @ features`` is ``|H(w)|^-2 / scale``."""
+    return np.stack([w2 * w2, w2, np.ones_like(w2)]) / scale
+
+
+def _alias_features(omega, ws, scale):
+    """Features of ``D1 + D2`` (3, M) and of ``D1 D2`` (6, M) for the aliases ``omega -/+ ws``.
+
+    With ``u = [1, c, omega0^4]`` (``c = gamma² - 2 omega0²``), ``D_k = f_k . u``
+    and ``D1 D2`` is linear in the monomials ``[1, c, o4, c², c o4, o4²]``: the
+    alias pair ``1/D1 + 1/D2 = (D1 + D2) / (D1 D2)`` then costs two small
+    matrix products and one division instead of two reciprocals and a sum.
+    """
+    one = np.ones_like(omega)
+    a1, a2 = (omega - ws) ** 2, (omega + ws) ** 2
+    f1, f2 = np.stack([a1 * a1, a1, one]), np.stack([a2 * a2, a2, one])
+    prod = np.stack([f1[0] * f2[0], f1[0] * f2[1] + f1[1] * f2[0], f1[0] * f2[2] + f1[2] * f2[0],
+                     f1[1] * f2[1], f1[1] * f2[2] + f1[2] * f2[1], f1[2] * f2[2]])
+    return (f1 + f2) * scale, prod
+
+
+class _Coefficients:
+    """Per-walker coefficient rows for the kernels' matrix products, in one (W, 15) buffer.
+
+    Columns: ``0:6`` the monomials ``[1, c, o4, c², c o4, o4²]``; ``6:9``
+    ``t u`` (``t`` the alias level); ``9:15`` ``nn`` times the monomials (``nn``
+    the noise level), so that ``nn + t/D1 + t/D2 = (t (D1+D2) + nn D1 D2) / (D1 D2)``
+    is one ratio of two matrix products (no per-walker broadcast pass over the bins).
+    """
+
+    def __init__(self, w: int):
+        self.V = np.empty((w, 15))
+        self.V[:, 0] = 1.0
+        V = self.V
+        self.c, self.o4, self.c_o4, self.sq, self.o4sq = V[:, 1], V[:, 2], V[:, 1:3], V[:, 3:5], V[:, 5]
+        self.t, self.tu, self.tu_full = V[:, 6], V[:, 7:9], V[:, 6:9]
+        self.u, self.mono, self.num, self.num_t = V[:, :3], V[:, :6], V[:, 9:15], V[:, 6:15]
+
+    def fill(self, omega0, gamma, t, nn=None):
+        """Fill the rows; returns ``(omega0², (omega0/gamma)²)`` for the fast-path test."""
+        o2 = omega0 * omega0
+        g2 = gamma * gamma
+        np.multiply(o2, o2, out=self.o4)
+        np.subtract(g2, o2 + o2, out=self.c)
+        np.multiply(self.c_o4, self.c[:, None], out=self.sq)
+        np.multiply(self.o4, self.o4, out=self.o4sq)
+        self.t[:] = t
+        np.multiply(self.c_o4, t[:, None], out=self.tu)
+        if nn is not None:
+            np.multiply(self.mono, nn[:, None], out=self.num)
+        return o2, o2 / g2
+
+
+def _slow_walkers(o2, q2, wn2):
+    """Boolean mask of walkers the fast path must not take (see :data:`FAST_Q2_MAX`), or ``None``."""
+    if q2.max() < FAST_Q2_MAX and o2.max() <= wn2:
+        return None
+    slow = ~((q2 < FAST_Q2_MAX) & (o2 <= wn2))  # NaN -> slow
+    return slow if slow.any() else None
+
+
 class WhittleKernel:
     """Fast, allocation-free evaluation of :func:`model_spectrum` and :func:`whittle_loglike`.
 
     Numpy temporaries of shape (walkers, bins) are large enough to be mapped
     afresh from the OS on every call, which cost 5× the arithmetic; this
     class keeps preallocated buffers per walker count and computes in place.
-    The result equals ``whittle_loglike(power, model_spectrum(...)[0])``
-    (tested).
+    Every per-walker factor enters through the coefficients of small matrix
+    products (``|H|^-2`` and the alias-plus-noise ratio, see
+    :class:`_Coefficients`): broadcasting a (W, 1) column over the bins costs
+    three times a contiguous pass.  The result equals
+    ``whittle_loglike(power, model_spectrum(...)[0])`` to rounding (tested);
+    walkers outside the fast path's accuracy bound (:data:`FAST_Q2_MAX`) are
+    computed by those reference functions.
 
     Parameters
     ----------
@@ -131,23 +206,32 @@ class WhittleKernel:
     """
 
     def __init__(self, omega, power, B, dt: float, n: int, aliases: bool = True):
-        self.w2 = omega * omega
-        self.w4 = self.w2 * self.w2
-        ws = 2.0 * np.pi / dt
-        self.a2 = np.stack([(omega - ws) ** 2, (omega + ws) ** 2])
-        self.a4 = self.a2 * self.a2
+        self.omega = np.asarray(omega, dtype=float)
+        self.dt, self.n = float(dt), int(n)
         self.power = np.asarray(power, dtype=float)
-        self.BT = np.ascontiguousarray(B.T)
+        self.BT = np.ascontiguousarray(np.asarray(B, dtype=float).T)
         self.norm = 1.0 / (2.0 * n * dt)
         self.noise_norm = 2.0 * dt * self.norm
         self.aliases = aliases
+        ws = 2.0 * np.pi / dt
+        self.wn2 = (0.5 * ws) ** 2 if aliases else np.inf
+        # lambda = G / (D0 / norm) + (t (D1 + D2) + nn D1 D2) / (D1 D2),  t = norm G_nyq
+        self.F0 = _oscillator_features(self.omega * self.omega, self.norm)
+        fsum, prod = _alias_features(self.omega, ws, 1.0)
+        if not aliases:
+            fsum, prod = np.zeros_like(fsum), np.zeros_like(prod)
+            prod[0] = 1.0  # D1 D2 := 1, D1 + D2 := 0: the ratio is the noise alone
+        self.Fnum = np.ascontiguousarray(np.concatenate([fsum, prod]))
+        self.Fden = np.ascontiguousarray(prod)
+        self.ones = np.ones(self.omega.shape[0])
         self._buffers = {}
 
     def _bufs(self, w: int):
-        if w not in self._buffers:
-            m = self.w2.shape[0]
-            self._buffers[w] = (np.empty((w, m)), np.empty((w, m)), np.empty((w, m)))
-        return self._buffers[w]
+        b = self._buffers.get(w)
+        if b is None:
+            m = self.omega.shape[0]
+            b = self._buffers[w] = (np.empty((w, m)), np.empty((w, m)), np.empty((w, m)), _Coefficients(w))
+        return b
 
     def loglike(self, omega0, gamma, sigma_noise, log_psd_knots, log_gain=None, log_gain_nyquist=None) -> np.ndarray:
         """Whittle log-likelihood per walker, shape (W,); non-finite -> ``-inf``.
@@ -157,38 +241,45 @@ class WhittleKernel:
         (W,) to the alias level.
         """
         w = log_psd_knots.shape[0]
-        lam, tmp, g = self._bufs(w)
-        o2 = (omega0 * omega0)[:, None]
-        c = (gamma * gamma)[:, None] - 2.0 * o2
-        o4 = o2 * o2
-        np.matmul(log_psd_knots, self.BT, out=g)
-        if log_gain is not None:
-            g += log_gain
-        np.exp(g, out=g)
-        # |H|^2 = 1 / (w^4 + w^2 (gamma^2 - 2 omega0^2) + omega0^4)
-        np.multiply(self.w2, c, out=lam)
-        lam += self.w4
-        lam += o4
-        np.reciprocal(lam, out=lam)
-        lam *= g
-        if self.aliases:
-            g_nyq = log_psd_knots[:, -1] if log_gain_nyquist is None else log_psd_knots[:, -1] + log_gain_nyquist
-            g_nyq = np.exp(g_nyq)[:, None]
-            for k in range(2):
-                np.multiply(self.a2[k], c, out=tmp)
-                tmp += self.a4[k]
-                tmp += o4
-                np.reciprocal(tmp, out=tmp)
-                tmp *= g_nyq
-                lam += tmp
-        lam *= self.norm
-        lam += (self.noise_norm * sigma_noise * sigma_noise)[:, None]
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            np.divide(self.power, lam, out=tmp)
-            np.log(lam, out=lam)
-            lam += tmp
-            ll = -lam.sum(axis=1)
+        X, Y, Z, co = self._bufs(w)
+        log_nyq = log_psd_knots[:, -1] if log_gain_nyquist is None else log_psd_knots[:, -1] + log_gain_nyquist
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
+            t = np.exp(log_nyq)
+            t *= self.norm
+            o2, q2 = co.fill(omega0, gamma, t, (self.noise_norm * sigma_noise) * sigma_noise)
+            np.matmul(log_psd_knots, self.BT, out=X)
+            if log_gain is not None:
+                X += log_gain
+            np.exp(X, out=X)
+            np.matmul(co.u, self.F0, out=Y)
+            X /= Y  # the force part, norm G |H|²
+            np.matmul(co.num_t, self.Fnum, out=Y)
+            np.matmul(co.mono, self.Fden, out=Z)
+            Y /= Z  # aliases + noise
+            X += Y  # lambda
+            np.divide(1.0, X, out=Y)  # 1/x is twice as fast as np.reciprocal
+            whittle = Y @ self.power
+            np.log(X, out=X)
+            ll = X @ self.ones
+            ll += whittle
+            np.negative(ll, out=ll)
+        slow = _slow_walkers(o2, q2, self.wn2)
+        if slow is not None:
+            ll[slow] = self._reference(slow, omega0, gamma, sigma_noise, log_psd_knots, log_gain, log_gain_nyquist)
         return np.where(np.isfinite(ll), ll, -np.inf)
+
+    def _reference(self, sel, omega0, gamma, sigma_noise, log_psd_knots, log_gain, log_gain_nyquist):
+        """:func:`whittle_loglike` of :func:`model_spectrum` for the walkers ``sel``."""
+        log_psd = log_psd_knots[sel] @ self.BT
+        log_nyq = log_psd_knots[sel, -1]
+        if log_gain is not None:
+            log_psd = log_psd + log_gain[sel]
+        if log_gain_nyquist is not None:
+            log_nyq = log_nyq + log_gain_nyquist[sel]
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
+            lam, _ = model_spectrum(self.omega, omega0[sel], gamma[sel], sigma_noise[sel], log_psd, log_nyq,
+                                    self.dt, self.n, self.aliases)
+        return whittle_loglike(self.power, lam)
 
 
 class DebiasedKernel:
@@ -204,7 +295,11 @@ class DebiasedKernel:
     takes leakage into account, which the plain approximation cannot when the
     spectrum falls by many decades (a wave spectrum's cut-off below its
     peak, a hull's zero): there the leaked power is far above the model's.
-    Cost: two FFTs of length 2N per walker.
+    Cost: a DCT-I of length N + 1 and, for even N, one of length N/2 + 1 per
+    walker (only the even outputs of the second transform are analysis bins).
+    The spectrum on the fine grid is built like :class:`WhittleKernel`'s
+    (matrix products, no broadcast passes); walkers outside the fast path's
+    accuracy bound (:data:`FAST_Q2_MAX`) take :meth:`expected_reference`.
     """
 
     def __init__(self, omega, power, B_fine, freq_fine, dt: float, n: int, fraction: float = TAPER_FRACTION):
@@ -221,9 +316,29 @@ class DebiasedKernel:
         half[:n] = a[n - 1 :]
         self.a_half = half
         self.bins = 2 * np.arange(1, n // 2)
+        # both transforms' constants folded into the lag window (one pass fewer)
+        self.a_scaled = half * ((0.5 / (2 * n * dt)) / n**2)
+        ws = 2 * np.pi / dt
+        self.wn2 = (0.5 * ws) ** 2
+        self.F0 = _oscillator_features(self.w_fine**2, 1.0)
+        fsum, prod = _alias_features(self.w_fine, ws, 1.0)
+        self.Fsum = np.ascontiguousarray(fsum)
+        self.Fden = np.ascontiguousarray(prod)
+        self.ones = np.ones(len(self.bins))
+        self._buffers = {}
 
-    def expected(self, omega0, gamma, sigma_noise, log_psd_fine, log_nyq):
-        """Expected tapered periodogram at the analysis bins, (W, M)."""
+    def _bufs(self, w: int):
+        b = self._buffers.get(w)
+        if b is None:
+            m = self.n + 1
+            h = self.n // 2 + 1
+            k = len(self.bins)
+            b = self._buffers[w] = (np.empty((w, m)), np.empty((w, m)), np.empty((w, m)), np.empty((w, h)),
+                                    np.empty((w, k)), _Coefficients(w), np.empty((w, k)))
+        return b
+
+    def expected_reference(self, omega0, gamma, sigma_noise, log_psd_fine, log_nyq):
+        """:meth:`expected` the plain way (two full DCT-Is, broadcasting passes); the test reference."""
         o2 = (omega0 * omega0)[:, None]
         g2 = (gamma * gamma)[:, None]
         w2 = self.w_fine**2
@@ -232,10 +347,65 @@ class DebiasedKernel:
         for sign in (-1.0, 1.0):
             wa2 = (self.w_fine + sign * ws) ** 2
             s = s + np.exp(log_nyq)[:, None] / ((o2 - wa2) ** 2 + g2 * wa2)
-        from scipy.fft import dct
-
         # c(tau) = irfft(S_two-sided = G/2, 2N) / T  ==  DCT-I(G/2) / (2N T) for an even spectrum
         c = dct(s, type=1, axis=1) * (0.5 / (2 * self.n * self.dt))
         c *= self.a_half
         e = dct(c, type=1, axis=1) / self.n**2
         return e[:, self.bins] + (sigma_noise**2 / self.n)[:, None]
+
+    def expected(self, omega0, gamma, sigma_noise, log_psd_fine, log_nyq):
+        """Expected tapered periodogram at the analysis bins, (W, M) (a new array)."""
+        out = np.empty((log_psd_fine.shape[0], len(self.bins)))
+        return self._expected(omega0, gamma, sigma_noise, log_psd_fine, log_nyq, out)
+
+    def _expected(self, omega0, gamma, sigma_noise, log_psd_fine, log_nyq, out):
+        w = log_psd_fine.shape[0]
+        S, Y, Z, half, _, co, _ = self._bufs(w)
+        n = self.n
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
+            o2, q2 = co.fill(omega0, gamma, np.exp(log_nyq))
+            np.exp(log_psd_fine, out=S)
+            np.matmul(co.u, self.F0, out=Y)
+            S /= Y
+            np.matmul(co.tu_full, self.Fsum, out=Y)
+            np.matmul(co.mono, self.Fden, out=Z)
+            Y /= Z
+            S += Y  # the one-sided spectrum S_x on the fine grid
+            c = dct(S, type=1, axis=1, overwrite_x=True)
+            c *= self.a_scaled
+            if n % 2 == 0:
+                # the analysis bins are the even outputs 2 nu: cos(2 pi nu tau / N) is even about
+                # tau = N/2, so lags tau and N - tau fold into a DCT-I of length N/2 + 1
+                h = n // 2
+                np.add(c[:, 1:h], c[:, n - 1 : h : -1], out=half[:, 1:h])
+                np.add(c[:, 0], c[:, n], out=half[:, 0])
+                np.multiply(c[:, h], 2.0, out=half[:, h])
+                e = dct(half, type=1, axis=1, overwrite_x=True)
+                np.add(e[:, 1:h], ((sigma_noise * sigma_noise) / n)[:, None], out=out)
+            else:
+                e = dct(c, type=1, axis=1, overwrite_x=True)
+                np.add(e[:, self.bins], ((sigma_noise * sigma_noise) / n)[:, None], out=out)
+        slow = _slow_walkers(o2, q2, self.wn2)
+        if slow is not None:
+            out[slow] = self.expected_reference(omega0[slow], gamma[slow], sigma_noise[slow], log_psd_fine[slow],
+                                                log_nyq[slow])
+        return out
+
+    def loglike(self, omega0, gamma, sigma_noise, log_psd_fine, log_nyq) -> np.ndarray:
+        """``whittle_loglike(power, expected(...))`` with preallocated buffers, shape (W,)."""
+        lam = self._bufs(log_psd_fine.shape[0])[4]
+        return self.whittle(self._expected(omega0, gamma, sigma_noise, log_psd_fine, log_nyq, lam), overwrite=True)
+
+    def whittle(self, lam, overwrite: bool = False) -> np.ndarray:
+        """:func:`whittle_loglike` of ``lam`` (W, M); ``overwrite`` lets it use ``lam`` as scratch."""
+        lam = np.asarray(lam, dtype=float)
+        scratch = self._bufs(lam.shape[0])[6] if lam.ndim == 2 and lam.shape[1] == len(self.bins) else None
+        r = np.empty_like(lam) if scratch is None or scratch is lam else scratch
+        x = lam if overwrite else np.empty_like(lam)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            np.divide(1.0, lam, out=r)
+            ll = r @ self.power
+            np.log(lam, out=x)
+            ll += x @ self.ones
+            np.negative(ll, out=ll)
+        return np.where(np.isfinite(ll), ll, -np.inf)
