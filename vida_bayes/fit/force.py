@@ -1,35 +1,114 @@
-"""Posterior draws of the force time series (the Wiener conditional of DESIGN.md).
+"""Posterior draws of the force time series (and of other latent series, e.g. wave elevation).
 
-Given one posterior draw of the parameters, the DFT coefficients of the
-force, ``U(nu)``, have a closed-form Gaussian conditional on the data
-(paper-convention DFT, bins ``nu = 1 .. floor(N/2)-1``)::
+The force is not sampled by emcee (DESIGN.md): given one posterior draw of the
+parameters the observed signal and the band-limited force are jointly
+Gaussian, so the force's conditional given the data is Gaussian too and can be
+drawn exactly.  Two ways of computing it live here.
+
+**Exact finite-record conditional** (:func:`latent_draws`, the default).  The
+observation is ``y(tau) = x(tau) + e(tau)``, ``tau = 0 .. N-1`` at period
+``T`` (s), with the record's mean removed and treated as a zero-mean
+stationary series; ``x`` is the *sampled* oscillator displacement and ``e``
+white tracking noise.  A latent series ``z`` (the force ``u`` per unit mass, or
+the wave elevation ``eta``), band-limited to Nyquist, has one-sided PSD
+``G_z(f)`` and reaches the displacement through a transfer ``A(omega)``
+(``H`` for the force, ``H T_hull`` for waves).  With the same spectrum of the
+sampled displacement as the likelihood (``vida_bayes.fit.likelihood``)::
+
+    S_y(f)  = |A|² G_z + G_alias + G_n,     G_alias = (|H(ω-ω_s)|² + |H(ω+ω_s)|²) G_u(Nyquist)
+    S_zy(f) = G_z conj(A)                   (cross-spectrum: E[z(t+τ) y(t)])
+
+the auto- and cross-covariances ``c_yy(τ)``, ``c_zy(τ)`` are their inverse
+Fourier transforms (one-sided PSD -> ``c(τ) = ∫_0^{1/2T} G(f) cos(2π f τ T) df``;
+the white noise gives ``σ_n²`` at lag 0 only).  They are computed by inverse
+FFT of the spectra evaluated on a fine frequency grid of period ``L T`` with
+``L >= 8 N`` and long enough that the oscillator's covariance, which decays as
+``exp(-γ t / 2)``, has fallen by ``exp(-PERIOD_EFOLDS)`` over ``L - N``
+samples: the circulant covariance on ``L`` then equals the true Toeplitz one on
+the record's ``N`` samples up to that periodisation error (measured: doubling
+``L`` and the e-folds changes the conditional mean by 1e-7 .. 2e-6 of its
+norm for γ from 0.01 to 0.5 1/s on 60 s records; on a 200-sample record it
+is within 1e-4 of a dense conditional built by quadrature, the largest
+error at the first sample, from the long-range covariance of a red force).
+Then::
+
+    E[z | y]  = C_zy C_yy⁻¹ y                        (Levinson: O(N²) per draw)
+    z | y     = z_s + C_zy C_yy⁻¹ (y - y_s)          (Matheron's rule)
+
+with ``(z_s, y_s)`` a joint prior draw made by circulant embedding on the
+period ``L`` (consistent with the covariances above, so the draw is exact).
+Nothing is periodic in the record itself: the ends are as good as the data
+allow.  Cost: one Levinson solve per draw plus a few FFTs of length ``L``,
+vectorised over draws (measured on a shared 2-core machine: 200 draws at
+N = 1800 in about 2 s; 75 ms per draw at N = 6000 and 0.7 s per draw at
+N = 18000), so above :data:`EXACT_MAX_N` samples ``method="auto"`` falls back
+to the circular method below (ask for ``method="exact"`` to insist).
+
+**Circular Wiener filter** (:func:`wiener_draws`, the fallback).  The DFT
+coefficients of the force, paper convention, bins ``nu = 1 .. floor(N/2)-1``,
+treated as independent (the record as periodic)::
 
     E[U | Y]   = G_u H* Y / (|H|² G_u + G_e)
     Var[U | Y] = G_u G_e / (|H|² G_u + G_e) / (2 N T)
 
-with ``G_e = G_n + (aliased oscillator power)``, the part of the observed
-spectrum the force at that bin cannot explain.  Drawing the coefficients and
-inverting the DFT gives force series ``u(t)`` (signal/s²) that are exact
-posterior draws; the mean force ``ū`` fills the DC bin and the Nyquist bin is
-left at zero.  Bins where the noise dominates fall back to the prior on their
-own, instead of the paper's hard band cut.
+with ``G_e = G_n + G_alias``, ``G_n = 2 T σ_n²``.  O(N log N), exact in the
+interior, but the wrap-around corrupts the posterior mean for a few
+resonance decay times (about 2 s on a 60 s record with γ = 0.5 1/s) at each
+end.
+
+Both return draws with their record mean removed (the DC bin of the circular
+method is zero): the record's mean force ``ū`` is the caller's
+(``force_mean``), from the mean position and the rest position.
 """
 from __future__ import annotations
 
 import numpy as np
+import scipy.fft as spfft
+from scipy.linalg import solve_toeplitz
 
 from ..oscillator import transfer_function
-from .likelihood import _h2
+from .spectrum import interpolation_matrix
+
+#: Above this many samples ``method="auto"`` uses the circular Wiener filter (Levinson is O(N²)
+#: per draw: about 35 ms per draw here, 7 s for the 200 draws of a fit folder; 0.7 s per draw at N = 18000).
+EXACT_MAX_N = 4000
+#: The fine grid's period is at least this many record lengths.
+MIN_PERIOD_FACTOR = 8
+#: e-folds of the oscillator covariance's decay required over ``L - N`` lags (exp(-14) ≈ 1e-6).
+PERIOD_EFOLDS = 14.0
+#: Largest fine-grid period (samples); a resonance narrower than this resolves is clipped to it.
+MAX_PERIOD = 1 << 23
+#: Relative residual of the Toeplitz solve above which it is refined once.
+RESIDUAL_TOL = 1e-8
+#: Float64 elements per work array (bounds the draws handled together).
+_CHUNK_ELEMENTS = 1 << 21
 
 
-def wiener_terms(model, theta):
-    """Per-draw ``(G_u, H, G_e)`` at the analysis bins, each (S, M)."""
+# -- spectra -------------------------------------------------------------------------
+def _h2(w2, omega0_2, gamma_2):
+    """``|H|²`` from ``omega²``, ``omega0²``, ``gamma²`` (as the likelihood computes it)."""
+    d = omega0_2 - w2
+    return 1.0 / (d * d + gamma_2 * w2)
+
+
+def _spectra(model, theta, omega=None):
+    """``(G_u, H, G_alias, G_n)``: force PSD, transfer, aliased displacement PSD, noise PSD.
+
+    ``G_u`` includes the phenomenon's gain; the first three are (S, M) at the
+    analysis bins, or (S, F) at ``omega`` (rad/s, all > 0); ``G_n`` is (S, 1).
+    """
     theta = np.atleast_2d(theta)
     p = model.unpack(theta)
-    omega, dt = model.omega, model.dt
-    log_g = p["log_psd_knots"] @ model.B.T
+    dt = model.dt
     log_nyq = p["log_psd_knots"][:, -1]
-    gain, gain_nyq = model.log_gain(theta)
+    if omega is None:
+        omega = model.omega
+        log_g = p["log_psd_knots"] @ model.B.T
+        gain, gain_nyq = model.log_gain(theta)
+    else:
+        omega = np.asarray(omega, dtype=float)
+        log_g = p["log_psd_knots"] @ interpolation_matrix(model.knots_hz, omega / (2 * np.pi)).T
+        gain, gain_nyq = (None, None) if model.phenomenon is None else model.phenomenon.log_gain(model, theta, omega=omega)
     if gain is not None:
         log_g, log_nyq = log_g + gain, log_nyq + gain_nyq
     g_u = np.exp(log_g)
@@ -37,12 +116,48 @@ def wiener_terms(model, theta):
     ws = 2 * np.pi / dt
     o2, g2 = (p["omega0"] ** 2)[:, None], (p["gamma"] ** 2)[:, None]
     alias = (_h2((omega - ws) ** 2, o2, g2) + _h2((omega + ws) ** 2, o2, g2)) * np.exp(log_nyq)[:, None]
-    g_e = 2 * dt * p["sigma_noise"][:, None] ** 2 + alias
-    return g_u, H, g_e
+    g_n = 2 * dt * p["sigma_noise"][:, None] ** 2
+    return g_u, H, alias, g_n
 
 
-def force_draws(model, theta, force_mean=None, rng=None, mean_only: bool = False) -> np.ndarray:
-    """Draws of the force per unit mass ``u(t)`` at the sample times.
+def wiener_terms(model, theta, omega=None):
+    """Per-draw ``(G_u, H, G_e)``: force PSD, oscillator transfer and the PSD the force cannot explain.
+
+    Parameters
+    ----------
+    model : OscillatorModel
+    theta : ndarray, shape (S, D)
+        Draws of the sampled parameters.
+    omega : ndarray, shape (F,), optional
+        Angular frequencies (rad/s, > 0) to evaluate at; default the analysis bins.
+
+    Returns
+    -------
+    g_u : ndarray, shape (S, M) or (S, F)
+        One-sided force PSD ((signal/s²)²/Hz), the phenomenon's gain included.
+    H : ndarray of complex, same shape
+        ``1/(omega0² - omega² + j gamma omega)`` (s²).
+    g_e : ndarray, same shape
+        ``G_n + G_alias`` (signal²/Hz): white noise ``2 T sigma_noise²`` plus the
+        first aliases of the sampled displacement (force held at its Nyquist level).
+    """
+    g_u, H, alias, g_n = _spectra(model, theta, omega)
+    return g_u, H, g_n + alias
+
+
+def force_latent(model):
+    """The default latent of :func:`latent_draws`: the force itself, ``(theta, omega) -> (G_u, H)``."""
+
+    def latent(theta, omega):
+        g_u, H, _, _ = _spectra(model, theta, omega)
+        return g_u, H
+
+    return latent
+
+
+# -- draws ---------------------------------------------------------------------------
+def force_draws(model, theta, force_mean=None, rng=None, mean_only: bool = False, method: str = "auto") -> np.ndarray:
+    """Draws of the force per unit mass ``u(t)`` at the sample times (signal/s²).
 
     Parameters
     ----------
@@ -50,28 +165,182 @@ def force_draws(model, theta, force_mean=None, rng=None, mean_only: bool = False
     theta : ndarray, shape (S, D)
         Posterior draws of the sampled parameters.
     force_mean : ndarray, shape (S,), optional
-        Mean force ``ū`` per draw (signal/s²); zero if omitted.
+        Mean force ``ū`` per draw (signal/s²), added to the zero-mean draws; zero if omitted.
     rng : Generator or int, optional
     mean_only : bool
         Return the conditional means instead of draws.
+    method : {"auto", "exact", "circular"}
+        See :func:`latent_draws`.
 
     Returns
     -------
     ndarray, shape (S, N)
     """
     theta = np.atleast_2d(theta)
-    g_u, H, g_e = wiener_terms(model, theta)
-    u = wiener_draws(model, g_u, H, g_e, rng=rng, mean_only=mean_only)
+    u = latent_draws(model, theta, None, rng=rng, mean_only=mean_only, method=method)
     if force_mean is not None:
         u = u + np.asarray(force_mean, dtype=float)[:, None]
     return u
 
 
-def wiener_draws(model, g_latent, transfer, g_e, rng=None, mean_only: bool = False) -> np.ndarray:
-    """Draws of a latent series ``z(t)`` with PSD ``g_latent`` seen through ``transfer`` plus noise ``g_e``.
+def latent_draws(model, theta, latent=None, rng=None, mean_only: bool = False, method: str = "auto") -> np.ndarray:
+    """Posterior draws of a latent series ``z(t)`` seen through the oscillator, one per parameter draw.
 
-    The observed DFT is ``Y = transfer * Z + E``; each argument is (S, M)
-    at the analysis bins.  Returns (S, N) series with zero mean.
+    Parameters
+    ----------
+    model : OscillatorModel
+        Holds the data ``model.y`` (its mean is removed here), ``dt`` and the spectra.
+    theta : ndarray, shape (S, D)
+        Posterior draws of the sampled parameters.
+    latent : callable, optional
+        ``latent(theta, omega) -> (G_z, A)``, each (S', F) for ``theta`` (S', D)
+        (a subset of the draws: they are processed in chunks) at angular
+        frequencies ``omega`` (F,) (rad/s, all > 0, at most Nyquist): the one-sided PSD of the
+        latent (units²/Hz) and its complex transfer to the displacement
+        (signal per unit of ``z``), so that ``|A|² G_z`` is the displacement PSD
+        due to the force.  Default: the force, ``(G_u, H)``.  The aliases and
+        the noise come from ``model`` and ``theta``.
+    rng : Generator or int, optional
+    mean_only : bool
+        Return the conditional means ``E[z | y]`` instead of draws.
+    method : {"auto", "exact", "circular"}
+        ``"exact"``: the finite-record Gaussian conditional (module docstring);
+        ``"circular"``: the per-bin Wiener filter (:func:`wiener_draws`), which
+        treats the record as periodic; ``"auto"``: exact up to
+        :data:`EXACT_MAX_N` samples, circular above (the exact one costs O(N²) per draw).
+
+    Returns
+    -------
+    ndarray, shape (S, N)
+        Draws with their record mean removed.
+    """
+    theta = np.atleast_2d(theta)
+    if latent is None:
+        latent = force_latent(model)
+    if method not in ("auto", "exact", "circular"):
+        raise ValueError(f"method must be 'auto', 'exact' or 'circular', got {method!r}")
+    rng = np.random.default_rng(rng)
+    if method == "circular" or (method == "auto" and model.n > EXACT_MAX_N):
+        g_z, A = latent(theta, model.omega)
+        _, _, alias, g_n = _spectra(model, theta)
+        return wiener_draws(model, g_z, A, g_n + alias, rng=rng, mean_only=mean_only)
+    return _exact_draws(model, theta, latent, rng, mean_only)
+
+
+def fine_period(n: int, dt: float, omega0, gamma) -> np.ndarray:
+    """Fine-grid period ``L`` (samples, FFT-friendly) per draw: ``>= 8 N`` and past the covariance's decay.
+
+    The oscillator's impulse response decays at rate ``gamma/2`` (underdamped)
+    or ``gamma/2 - sqrt(gamma²/4 - omega0²)`` (overdamped, the slow pole), 1/s;
+    ``L - N`` lags must span :data:`PERIOD_EFOLDS` e-folds of it.
+    """
+    omega0, gamma = np.atleast_1d(omega0).astype(float), np.atleast_1d(gamma).astype(float)
+    half = gamma / 2
+    # overdamped: the slow pole's rate half - sqrt(half² - omega0²), written without cancellation
+    slow = omega0**2 / (half + np.sqrt(np.maximum(half**2 - omega0**2, 0.0)))
+    rate = np.where(half < omega0, half, slow)
+    need = n + np.ceil(PERIOD_EFOLDS / (rate * dt))
+    need = np.clip(np.maximum(need, MIN_PERIOD_FACTOR * n), 2 * n, MAX_PERIOD).astype(int)
+    return np.array([spfft.next_fast_len(int(m), real=True) for m in need])
+
+
+def _fine_omega(L: int, dt: float) -> np.ndarray:
+    omega = 2 * np.pi * np.arange(L // 2 + 1) / (L * dt)
+    omega[0] = omega[1] / 2  # the DC sample of the spectra (kept finite; the record mean is removed anyway)
+    return omega
+
+
+def _exact_draws(model, theta, latent, rng, mean_only):
+    n, dt = model.n, model.dt
+    y = model.y - model.y.mean()
+    p = model.unpack(theta)
+    Ls = fine_period(n, dt, p["omega0"], p["gamma"])
+    out = np.empty((theta.shape[0], n))
+    order = np.argsort(Ls, kind="stable")
+    start = 0
+    while start < len(order):
+        L = Ls[order[start]]
+        # draws with similar L together; the largest L of a chunk sets its grid
+        size = max(1, _CHUNK_ELEMENTS // L)
+        idx = order[start : start + size]
+        L = int(Ls[idx].max())
+        out[idx] = _exact_chunk(model, theta[idx], latent, y, L, rng, mean_only)
+        start += len(idx)
+    return out
+
+
+def _exact_chunk(model, theta, latent, y, L, rng, mean_only):
+    """Exact conditional draws for a chunk of parameter draws sharing the fine period ``L``."""
+    n, dt = model.n, model.dt
+    s = theta.shape[0]
+    omega = _fine_omega(L, dt)
+    g_z, A = latent(theta, omega)
+    _, _, alias, g_n = _spectra(model, theta, omega)
+    # a real series has real DC and Nyquist coefficients: make A real there so that the prior draw
+    # below and the covariances agree exactly
+    A = np.array(A, dtype=complex)
+    A[:, 0] = A[:, 0].real
+    if L % 2 == 0:
+        A[:, -1] = A[:, -1].real
+    sigma2 = g_n[:, 0] / (2 * dt)
+    # eigenvalues of the L-periodic covariances: one-sided G -> two-sided G/2 -> c = irfft(G/2)/T
+    lam_z = g_z / (2 * dt)
+    lam_a = alias / (2 * dt)
+    lam_y = (A.real**2 + A.imag**2) * lam_z + lam_a
+    c_yy = spfft.irfft(lam_y, n=L, axis=1)[:, :n]
+    c_yy[:, 0] += sigma2
+    cross = lam_z * np.conj(A)  # the spectrum of c_zy(τ) = E[z(t+τ) y(t)]
+    if mean_only:
+        r = np.broadcast_to(y, (s, n))
+        z = np.zeros((s, n))
+    else:
+        # a joint prior draw (z_s, y_s) by circulant embedding on the period L
+        W = spfft.rfft(rng.standard_normal((s, L)), axis=1) * np.sqrt(lam_z)
+        z = spfft.irfft(W, n=L, axis=1)[:, :n]
+        Ys = W * A + spfft.rfft(rng.standard_normal((s, L)), axis=1) * np.sqrt(lam_a)
+        y_s = spfft.irfft(Ys, n=L, axis=1)[:, :n] + np.sqrt(sigma2)[:, None] * rng.standard_normal((s, n))
+        r = y[None, :] - y_s
+    alpha = np.empty((s, n))
+    for i in range(s):
+        alpha[i] = solve_toeplitz(c_yy[i], r[i], check_finite=False)
+    # Levinson is only weakly stable: measured residuals <= 1e-9 even at condition numbers ~1e13, but
+    # check them (two FFTs) and refine once where they are not small
+    res = r - _apply(lam_y, sigma2, alpha, L)
+    bad = np.linalg.norm(res, axis=1) > RESIDUAL_TOL * np.linalg.norm(r, axis=1)
+    for i in np.flatnonzero(bad):
+        alpha[i] += solve_toeplitz(c_yy[i], res[i], check_finite=False)
+    z = z + spfft.irfft(spfft.rfft(alpha, n=L, axis=1) * cross, n=L, axis=1)[:, :n]
+    return z - z.mean(axis=1, keepdims=True)
+
+
+def _apply(lam, sigma2, x, L):
+    """``C_yy x`` for the Toeplitz block of the L-periodic covariance (L >= 2N: no wrap), rows of ``x``."""
+    n = x.shape[-1]
+    return spfft.irfft(spfft.rfft(x, n=L, axis=-1) * lam, n=L, axis=-1)[..., :n] + np.asarray(sigma2)[..., None] * x
+
+
+def wiener_draws(model, g_latent, transfer, g_e, rng=None, mean_only: bool = False) -> np.ndarray:
+    """Circular (per-bin Wiener) draws of a latent ``z(t)`` with PSD ``g_latent`` seen through ``transfer`` plus ``g_e``.
+
+    Treats the record as periodic (module docstring): O(N log N) but the
+    posterior mean is corrupted near both ends; :func:`latent_draws` is the
+    exact finite-record version and uses this only as its fallback above
+    :data:`EXACT_MAX_N` samples.
+
+    Parameters
+    ----------
+    model : OscillatorModel
+    g_latent, transfer, g_e : ndarray, shape (S, M)
+        At the analysis bins: the latent's one-sided PSD, its transfer to the
+        displacement (the observed DFT is ``Y = transfer * Z + E``) and the PSD
+        of everything else (noise and aliases).
+    rng : Generator or int, optional
+    mean_only : bool
+
+    Returns
+    -------
+    ndarray, shape (S, N)
+        Zero-mean series.
     """
     rng = np.random.default_rng(rng)
     n, dt = model.n, model.dt

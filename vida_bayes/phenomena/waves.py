@@ -155,13 +155,22 @@ class WavePhenomenon(Phenomenon):
         return gain, np.full(gain.shape[0], -np.inf)
 
     def derive(self, result, idx, theta, force, t, rng):
-        from ..fit.force import wiener_terms, wiener_draws
+        from ..fit.force import latent_draws
+        from ..fit.spectrum import interpolation_matrix
+        from ..oscillator import transfer_function
 
         model = result.model
-        g_u, H, g_e = wiener_terms(model, theta)
         tr = self.transfer(model, theta)
-        g_eta = np.exp(theta[:, 3 : 3 + model.n_knots] @ model.B.T + self.log_eta_shape(model, theta))
-        eta = wiener_draws(model, g_eta, H * tr, g_e, rng=rng)
+
+        def elevation(th, omega):
+            # the latent eta: PSD G_eta (m²/Hz) and its transfer H T (rad per m) to the mast angle, for
+            # draws th at any frequencies (the exact conditional evaluates them on a fine grid)
+            log_g = th[:, 3 : 3 + model.n_knots] @ interpolation_matrix(model.knots_hz, omega / (2 * np.pi)).T
+            g_eta = np.exp(log_g + self.log_eta_shape(model, th, omega=omega))
+            H = transfer_function(omega[None, :], np.exp(th[:, 0])[:, None], np.exp(th[:, 1])[:, None])
+            return g_eta, H * self.transfer(model, th, omega=omega)
+
+        eta = latent_draws(model, theta, elevation, rng=rng)
         # H and the added inertia only scale T: draw them and rescale
         la = np.exp(theta[:, model.n_base])
         h_s = np.exp(self.priors["hull_height"].sample(rng, len(la)))
