@@ -96,3 +96,46 @@ def test_vectorised_autocorrelation_time_equals_emcee():
     # a walker that never moved is left out rather than turning tau into nan
     x[:, 0, :] = 1.0
     assert np.all(np.isfinite(_autocorr_time(x)))
+
+
+class _SkewedFloor:
+    """A NoiseFloorProposal whose noise shift is 20 % too large: no longer symmetric."""
+
+    def __init__(self, inner):
+        self.inner = inner
+
+    def __call__(self, coords, random):
+        proposed, ratio = self.inner(coords, random)
+        col = self.inner.sigma_index
+        proposed[:, col] += 0.2 * (proposed[:, col] - coords[:, col])
+        return proposed, ratio
+
+
+@pytest.mark.parametrize("skewed", [False, True])
+def test_noise_floor_move_keeps_the_target(skewed):
+    """The floor move (half the steps, with DE) on a correlated 5-D Gaussian: the moments hold;
+    the same check fails for a version whose map is not its own inverse."""
+    from vida_bayes.fit.sampler import NoiseFloorProposal
+
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(5, 5))
+    cov = a @ a.T / 5 + 0.3 * np.eye(5)
+    mean = rng.normal(size=5)
+    prec = np.linalg.inv(cov)
+
+    def log_prob(x):
+        d = x - mean
+        return -0.5 * np.einsum("ij,jk,ik->i", d, prec, d)
+
+    # ln a depends on the unmoved columns 0 and 1 only, as omega0 and gamma do in the model
+    move = NoiseFloorProposal(lambda th: np.sin(th[:, 0]) + 0.5 * th[:, 1], 2, [4], dt=0.1)
+    if skewed:
+        move = _SkewedFloor(move)
+    sampler = emcee.EnsembleSampler(32, 5, log_prob, moves=[(emcee.moves.MHMove(move), 0.5), (emcee.moves.DEMove(), 0.5)],
+                                    vectorize=True)
+    sampler.random_state = np.random.RandomState(1).get_state()
+    sampler.run_mcmc(mean + 0.1 * rng.normal(size=(32, 5)), 20000, progress=False)
+    flat = sampler.get_chain(discard=1000, flat=True)
+    err = np.abs(flat.mean(axis=0) - mean) / np.sqrt(np.diag(cov))
+    # measured: at most 0.015 sd for the move, 0.054 for the skewed one
+    assert (err.max() < 0.03) != skewed, err

@@ -190,7 +190,7 @@ class OscillatorModel:
         theta = np.atleast_2d(theta)
         if self.debiased is not None:
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                ll = whittle_loglike(self.power, self._debiased_expected(theta))
+                ll = self.debiased.whittle(self._debiased_expected(theta), overwrite=True)
             if self.phenomenon is not None:
                 ll = ll + self.phenomenon.extra_loglike(self, theta)
             return ll
@@ -211,6 +211,27 @@ class OscillatorModel:
         if self.phenomenon is not None:
             ll = ll + self.phenomenon.extra_loglike(self, np.atleast_2d(theta))
         return ll
+
+    def noise_floor_proposal(self):
+        """A :class:`~vida_bayes.fit.sampler.NoiseFloorProposal` for this model, or ``None``.
+
+        ``a`` is the displacement PSD per unit force PSD at Nyquist, ``|H(omega_N)|²``
+        plus the two aliases at ``omega_N ∓ omega_s`` that the likelihood adds; a
+        phenomenon's gain would enter ``a`` (and a hull's vanishes there), so
+        phenomenon cards get none.
+        """
+        if self.phenomenon is not None or self.n_knots < 2:
+            return None
+        from .sampler import NoiseFloorProposal
+
+        w_n = np.pi / self.dt
+
+        def log_a(theta):
+            o2, g2 = np.exp(2 * theta[:, 0]), np.exp(2 * theta[:, 1])
+            h2 = lambda w: 1.0 / ((o2 - w * w) ** 2 + g2 * w * w)  # noqa: E731
+            return np.log(2.0 * h2(w_n) + h2(3.0 * w_n))
+
+        return NoiseFloorProposal(log_a, 2, [3 + self.n_knots - 1], self.dt)
 
     def __call__(self, theta) -> np.ndarray:
         theta = np.atleast_2d(np.asarray(theta, dtype=float))

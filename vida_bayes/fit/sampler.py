@@ -232,6 +232,74 @@ class StudentTProposal:
         return cls(flat.mean(axis=0), np.cov(flat, rowvar=False), **kwargs)
 
 
+class NoiseFloorProposal:
+    """Metropolis proposal along the ridge where the high-frequency floor is split between noise and force.
+
+    Above the resonance the observed spectrum is a flat floor that either white
+    tracking noise (``2 T sigma_noise²``) or a force spectrum rising as ``f⁴``
+    through ``|H|²`` can explain.  With a log-uniform prior on the noise this
+    makes an L-shaped ridge in ``(ln sigma_noise, top knot)``: walkers in its
+    far arm (the noise well below the floor, the top knot carrying it) are
+    reached and left only through its corner, which stalls both the
+    differential-evolution and the independence moves.  Measured on a
+    white-force record (f0 1.2 Hz, sigma_noise 0.05 px, generic card): without
+    this move walkers sat unmoved for 300-480 steps and the chain put 5 % of
+    its draws in the arm (``ln sigma_noise < -3.4``); with it, 17 %, with the
+    arm reaching the prior's bound — the earlier chains had missed most of it.
+
+    This move keeps the floor's level at Nyquist, ``F = A + B`` with
+    ``A = a(omega0, gamma) e^{k_top}`` (displacement PSD driven by the force,
+    aliases included) and ``B = 2 T sigma_noise²``, and random-walks its split
+    ``l = ln(A / B)``: ``l' = l + step ε``, the top knot (or ``knot_columns``) shifted by
+    ``ln(rho'/rho)`` and ``ln sigma_noise`` by ``½ ln((1-rho')/(1-rho))``
+    (``rho = A/F``).  From the proposed point the same map gives back ``l``,
+    and the Jacobian from ``(top knot, ln sigma_noise)`` to ``(F, l)`` is
+    ``1/(2F)`` with ``F`` unchanged, so the proposal is symmetric: the
+    Hastings ratio is 0.
+
+    Parameters
+    ----------
+    log_force_coefficient : callable
+        ``theta (W, D) -> ln a (W,)``; must not depend on the coordinates moved.
+    sigma_index : int
+        Column of ``ln sigma_noise``.
+    knot_columns : sequence of int
+        Columns shifted together (the top knots; the last one sets ``A``).
+    dt : float
+        Sampling period (s).
+    step : float
+        Standard deviation of the random walk in ``l``.
+    """
+
+    def __init__(self, log_force_coefficient, sigma_index: int, knot_columns, dt: float, step: float = 2.0):
+        self.log_force_coefficient = log_force_coefficient
+        self.sigma_index = int(sigma_index)
+        self.knot_columns = np.asarray(knot_columns, dtype=int)
+        self.log_2dt = float(np.log(2.0 * dt))
+        self.step = float(step)
+
+    def split(self, coords) -> np.ndarray:
+        """``l = ln(A/B)`` per walker."""
+        log_a = self.log_force_coefficient(coords) + coords[:, self.knot_columns[-1]]
+        return log_a - (self.log_2dt + 2.0 * coords[:, self.sigma_index])
+
+    def __call__(self, coords, random):
+        """emcee ``MHMove`` proposal: ``(proposed, 0)``."""
+        l_old = self.split(coords)
+        l_new = l_old + self.step * random.standard_normal(len(l_old))
+        # ln rho = -ln(1 + e^{-l}), ln(1 - rho) = -ln(1 + e^{l})
+        d_knots = np.logaddexp(0.0, -l_old) - np.logaddexp(0.0, -l_new)
+        d_log_sigma = 0.5 * (np.logaddexp(0.0, l_old) - np.logaddexp(0.0, l_new))
+        proposed = np.array(coords, dtype=float, copy=True)
+        proposed[:, self.knot_columns] += d_knots[:, None]
+        proposed[:, self.sigma_index] += d_log_sigma
+        return proposed, np.zeros(len(l_old))
+
+
+#: Share of the steps given to :class:`NoiseFloorProposal` where the model offers one.
+FLOOR_WEIGHT = 0.1
+
+
 def expected_acceptance(proposal, log_prob, coords, log_probs, rng, per_walker: int = 4) -> float:
     """Acceptance rate of independence proposals from walkers at ``coords``: ``E min(1, r)``.
 
@@ -270,13 +338,15 @@ MAX_WARMUP_STAGES = 8
 WARMUP_STAGE_STEPS = 250
 
 
-def _moves(proposal=None, weight: float = 0.0):
+def _moves(proposal=None, weight: float = 0.0, floor=None):
     import emcee
 
     rest = 1.0 - weight if proposal is not None else 1.0
     moves = [(emcee.moves.DEMove(), 0.8 * rest), (emcee.moves.DESnookerMove(), 0.2 * rest)]
     if proposal is not None and weight > 0:
         moves.insert(0, (emcee.moves.MHMove(proposal), weight))
+    if floor is not None:
+        moves = [(m, w * (1.0 - FLOOR_WEIGHT)) for m, w in moves] + [(emcee.moves.MHMove(floor), FLOOR_WEIGHT)]
     return moves
 
 
@@ -310,6 +380,7 @@ def run_emcee(
     import emcee
 
     n_walkers, ndim = p0.shape
+    floor = log_prob.noise_floor_proposal() if hasattr(log_prob, "noise_floor_proposal") else None
     state = emcee.State(p0, random_state=np.random.RandomState(seed % (2**32)).get_state())
     # warm-up, discarded: walkers that start in a poorly identified corner (e.g. a high-frequency
     # force knot standing in for tracking noise) can stay stranded; re-seed them from the others
@@ -317,7 +388,7 @@ def run_emcee(
     proposal, weight, accept = None, 0.0, 0.0
     stage_steps = min(settings.check_every, WARMUP_STAGE_STEPS)
     for stage in range(MAX_WARMUP_STAGES):
-        sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, moves=_moves(proposal, weight), vectorize=True)
+        sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, moves=_moves(proposal, weight, floor), vectorize=True)
         state = sampler.run_mcmc(state, stage_steps, progress=False)
         warm_chain = sampler.get_chain(discard=stage_steps // 2)
         warm = sampler.get_log_prob(discard=stage_steps // 2)
@@ -338,7 +409,7 @@ def run_emcee(
         # location and spread (a slowly spreading ensemble would fit too narrow a proposal)
         if stage >= 1 and not len(stuck) and previous.agrees_with(proposal):
             break
-    sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, moves=_moves(proposal, weight), vectorize=True)
+    sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, moves=_moves(proposal, weight, floor), vectorize=True)
     bar = None
     if progress:
         from tqdm.auto import tqdm
