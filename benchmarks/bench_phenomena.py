@@ -157,6 +157,11 @@ level = 1.0
 """
 
 
+#: The CDIP ship's pitch-frequency priors (rad/s): a wide one, and the period a naval architect
+#: would state for a 150 m hull (8-14 s; the simulated ship pitches at 0.6 rad/s, 10.5 s).
+CDIP_PRIORS = {"wide": (0.2, 2.0), "informed": (0.45, 0.8)}
+
+
 def cdip(tmp: Path):
     import h5netcdf
 
@@ -187,16 +192,29 @@ def cdip(tmp: Path):
     duration = min(t[-1], 3000.0)
     rec = card.phenomenon.simulate(card, duration, 2.0, np.random.default_rng(5), eta_record=(t, zs))
     write_simulation(rec, tmp / "cdip_sim", card, 5)
-    _run(["fit", str(tmp / "cdip_sim" / "tracks.csv"), "--model", str(card_path), "--no-progress", "--out", str(tmp / "cdip_fit")])
-    s = json.loads((tmp / "cdip_fit" / "summary.json").read_text())
-    return {
-        "segment_s": float(len(zs) / rate), "duration_s": duration,
-        "hs_buoy": [float(hs_buoy.min()), float(hs_buoy.max())], "tp_buoy": [float(tp_buoy.min()), float(tp_buoy.max())],
-        "hs_4std_record": float(4 * zs.std()),
-        "hs": s["parameters"]["wave_height_significant"], "tp": s["parameters"]["wave_period_peak"],
-        "jonswap_hs": s["parameters"]["jonswap_hs"], "jonswap_tp": s["parameters"]["jonswap_tp"],
-        "visible_band_hz": s["phenomenon"]["visible_band_hz"],
-    }
+    # the truth over the band the hull sees, from the same stretch of record
+    used = zs[: int(duration * rate)]
+    f = np.fft.rfftfreq(len(used), 1 / rate)
+    E = np.fft.rfft(used - used.mean())
+    out = {"segment_s": float(len(zs) / rate), "duration_s": duration,
+           "hs_buoy": [float(hs_buoy.min()), float(hs_buoy.max())], "tp_buoy": [float(tp_buoy.min()), float(tp_buoy.max())],
+           "hs_4std_record": float(4 * used.std()), "fits": {}}
+    for label, (lo, hi) in CDIP_PRIORS.items():
+        d = tmp / f"cdip_fit_{label}"
+        _run(["fit", str(tmp / "cdip_sim" / "tracks.csv"), "--model", str(card_path), "--no-progress",
+              "--f0-range", f"{lo / (2 * np.pi):.6g},{hi / (2 * np.pi):.6g}", "--out", str(d)])
+        s = json.loads((d / "summary.json").read_text())
+        lo_f, hi_f = s["phenomenon"]["visible_band_hz"]
+        Ev = np.where((f >= lo_f) & (f <= hi_f), E, 0)
+        spec = np.convolve(np.abs(Ev) ** 2, np.ones(31) / 31, mode="same")
+        out["fits"][label] = {
+            "prior": (lo, hi), "visible_band_hz": (lo_f, hi_f),
+            "hs_visible_record": float(4 * np.fft.irfft(Ev, n=len(used)).std()),
+            "tp_visible_record": float(1 / f[np.argmax(spec)]),
+            **{k: s["parameters"][k] for k in ("wave_height_significant", "wave_period_peak", "jonswap_hs", "jonswap_tp",
+                                               "omega0", "zeta")},
+        }
+    return out
 
 
 def main():
@@ -239,16 +257,29 @@ def main():
             f"(binomial sd {np.sqrt(0.09 / n_wave):.2f})."])
     if "--cdip" in args and (DATA / "cdip067_waves.nc").is_file():
         c = cdip(tmp)
-        write("cdip", [
-            "**Real waves** (CDIP 067 buoy, longest segment without the gap: "
-            f"{c['segment_s']:.0f} s, first {c['duration_s']:.0f} s used, driving a simulated 150 m ship pitching at 0.6 rad/s, "
-            f"its mast angle fitted with a JONSWAP wave card):", "",
-            "| quantity | posterior 5 % / 50 % / 95 % | buoy's own | from the record |", "|---|---|---|---|",
-            f"| H_s over the hull's visible band {c['visible_band_hz'][0]:.3f}–{c['visible_band_hz'][1]:.3f} Hz (m) | "
-            f"{c['hs']['q05']:.2f} / {c['hs']['q50']:.2f} / {c['hs']['q95']:.2f} | {c['hs_buoy'][0]:.2f}–{c['hs_buoy'][1]:.2f} | 4 std(eta) = {c['hs_4std_record']:.2f} |",
-            f"| JONSWAP H_s (m) | {c['jonswap_hs']['q05']:.2f} / {c['jonswap_hs']['q50']:.2f} / {c['jonswap_hs']['q95']:.2f} | | |",
-            f"| peak period (s) | {c['tp']['q05']:.1f} / {c['tp']['q50']:.1f} / {c['tp']['q95']:.1f} | {c['tp_buoy'][0]:.1f}–{c['tp_buoy'][1]:.1f} | |",
-            f"| JONSWAP T_p (s) | {c['jonswap_tp']['q05']:.1f} / {c['jonswap_tp']['q50']:.1f} / {c['jonswap_tp']['q95']:.1f} | | |", ""])
+
+        def q(v, fmt="{:.2f}"):
+            return " / ".join(fmt.format(v[k]) for k in ("q05", "q50", "q95"))
+
+        lines = ["**Real waves** (CDIP 067 buoy, longest segment without the gap: "
+                 f"{c['segment_s']:.0f} s, first {c['duration_s']:.0f} s used, driving a simulated 150 m ship pitching at "
+                 "0.6 rad/s with ζ = 0.15, its mast angle fitted with a JONSWAP wave card under two priors on the pitch "
+                 f"frequency). Buoy's own figures over the record: H_s {c['hs_buoy'][0]:.2f}–{c['hs_buoy'][1]:.2f} m, "
+                 f"T_p {c['tp_buoy'][0]:.1f}–{c['tp_buoy'][1]:.1f} s; 4 std(eta) of the stretch used: {c['hs_4std_record']:.2f} m.", "",
+                 "| prior on omega0 (rad/s) | omega0 (truth 0.6) | zeta (truth 0.15) | H_s over the visible band (m) | same, from the record | "
+                 "peak period (s) | same, from the record | JONSWAP H_s (m) | JONSWAP T_p (s) |",
+                 "|---|---|---|---|---|---|---|---|---|"]
+        for label, r in c["fits"].items():
+            lines.append(f"| {label}: {r['prior'][0]:g}–{r['prior'][1]:g} | {q(r['omega0'], '{:.3f}')} | {q(r['zeta'], '{:.3f}')} | "
+                         f"{q(r['wave_height_significant'])} | {r['hs_visible_record']:.2f} | {q(r['wave_period_peak'], '{:.1f}')} | "
+                         f"{r['tp_visible_record']:.1f} | {q(r['jonswap_hs'])} | {q(r['jonswap_tp'], '{:.1f}')} |")
+        lines += ["", "Posterior 5 % / 50 % / 95 %. The visible band is where the hull's moment is at least 30 % of its "
+                  f"maximum ({c['fits']['wide']['visible_band_hz'][0]:.3f}–{c['fits']['wide']['visible_band_hz'][1]:.3f} Hz "
+                  "for the wide prior). The sea is bimodal (an 18.7 s swell and a broad wind sea around 10 s): under the wide "
+                  "prior the fit takes the narrow swell peak for the resonance (the paper's identifiability assumption, no "
+                  "salient force feature near omega0, fails), and the wave period comes out wrong; with the pitch period known "
+                  "to ±30 % the single-peaked JONSWAP shape is stretched over both seas, which biases the resonance a little.", ""]
+        write("cdip", lines)
     for path in written:
         print(f"wrote {path}", file=sys.stderr)
 
