@@ -185,3 +185,65 @@ def test_debiased_kernel_equals_its_reference(n):
     with np.errstate(all="ignore"):
         bad = d.loglike(np.full(2, np.nan), g[:2], p["sigma_noise"][:2], lf[:2], args[4][:2])
     assert np.all(bad == -np.inf)
+
+
+@pytest.mark.parametrize("n", [64, 65])
+def test_debiased_expectation_equals_the_dense_quadratic_form(n):
+    """E|Z|² of the mean-removed, tapered DFT, Z = (1/N) sum_t w_t (x_t - mean x) e^{-2 pi i nu t/N},
+    is g^H C g with g_t = (w_t e_t - W/N)/N: the kernel (both paths) against that, from its own
+    autocovariance."""
+    from scipy.fft import dct
+    from scipy.linalg import toeplitz
+
+    from vida_bayes.fit.likelihood import DebiasedKernel, taper
+    from vida_bayes.fit.spectrum import interpolation_matrix
+
+    dt = 0.1
+    freq_fine = np.arange(n + 1) / (2 * n * dt)
+    freq_fine[0] = freq_fine[1] / 2
+    B = interpolation_matrix(np.array([freq_fine[1], freq_fine[-1]]), freq_fine)
+    kernel = DebiasedKernel(2 * np.pi * np.arange(1, n // 2) / (n * dt), np.ones(n // 2 - 1), B, freq_fine, dt, n)
+    omega0, gamma, sigma = np.array([6.0, 3.0]), np.array([0.5, 2.0]), np.array([0.01, 0.3])
+    knots = np.array([[2.0, -3.0], [0.5, 0.5]])
+    fast = kernel.expected(omega0, gamma, sigma, knots @ B.T, knots[:, -1])
+    ref = kernel.expected_reference(omega0, gamma, sigma, knots @ B.T, knots[:, -1])
+    w, t, ws = taper(n), np.arange(n), 2 * np.pi / dt
+    for i in range(2):
+        w2 = kernel.w_fine**2
+        s = np.exp(knots[i] @ B.T) / ((omega0[i] ** 2 - w2) ** 2 + gamma[i] ** 2 * w2)
+        for sign in (-1, 1):
+            wa2 = (kernel.w_fine + sign * ws) ** 2
+            s = s + np.exp(knots[i, -1]) / ((omega0[i] ** 2 - wa2) ** 2 + gamma[i] ** 2 * wa2)
+        C = toeplitz((dct(s, type=1) * (0.5 / (2 * n * dt)))[:n]) + sigma[i] ** 2 * np.eye(n)
+        dense = []
+        for nu in range(1, n // 2):
+            e = np.exp(-2j * np.pi * nu * t / n)
+            g = (w * e - np.sum(w * e) / n) / n
+            dense.append(np.real(np.conj(g) @ C @ g))
+        assert np.allclose(fast[i], dense, rtol=1e-10, atol=0)
+        assert np.allclose(ref[i], dense, rtol=1e-10, atol=0)
+
+
+def test_debiased_expectation_models_the_mean_removal_at_the_lowest_bins():
+    """A sailboat_pitch prior draw (calibration seed 2025, simulation 12) whose lowest bins hold only
+    leaked power: 100 simulated records' averaged periodogram against the model.  Without the mean
+    terms the first eight bins averaged 1.3-4.7x the model (the mean of a narrow-band record leaks
+    through the taper's transform)."""
+    import copy
+
+    from vida_bayes.calibration._sim import simulation_seeds
+    from vida_bayes.cards import load_card
+    from vida_bayes.fit.run import RestSpec
+    from vida_bayes.simulate._card import truth_from_prior
+
+    card = load_card("sailboat_pitch")
+    sim_rng, _, _ = simulation_seeds(2025, 12)
+    kwargs, theta = truth_from_prior(card, 180.0, 10.0, sim_rng)
+    acc = 0.0
+    for k in range(100):
+        y = simulate_oscillator(duration=180.0, fps=10.0, rng=np.random.default_rng(1000 + k), **kwargs).y
+        acc = acc + tapered_power(y) / 100
+    model = OscillatorModel(y, 0.1, card, phenomenon=copy.copy(card.phenomenon).bind(y, 0.1, RestSpec(), {}))
+    lam, _ = model.expected_power(theta[None])
+    ratio = acc[:8] / lam[0, :8]
+    assert 0.8 < ratio.mean() < 1.25, ratio

@@ -27,7 +27,7 @@ Everything is vectorised over a leading walker axis.
 from __future__ import annotations
 
 import numpy as np
-from scipy.fft import dct
+from scipy.fft import dct, rfft
 from scipy.signal.windows import tukey
 
 #: Fraction of the record tapered (split between both ends).
@@ -291,7 +291,14 @@ class DebiasedKernel:
 
         E|Z(nu)|² = (1/N²) sum_tau a(tau) c(tau) e^{-2 pi i nu tau / N},
 
-    ``c = irfft(S)`` of the two-sided model spectrum (aliases included).  This
+    ``c = irfft(S)`` of the two-sided model spectrum (aliases included), and
+    the subtraction of the record's mean before tapering (:func:`tapered_power`)
+    is modelled too: with ``r_t = sum_s c(t - s)`` and ``W(nu) = sum_t w_t e^{-2 pi i nu t / N}``,
+
+        E|Z(nu)|² = E_0(nu) - (2/N³) Re[W*(nu) sum_t w_t r_t e^{-2 pi i nu t/N}] + |W(nu)|² (sum_t r_t) / N⁴.
+
+    (Measured on simulated boats, whose low-frequency power is only leakage:
+    without the mean terms the lowest eight bins averaged 1.3–4.7× the model.)  This
     takes leakage into account, which the plain approximation cannot when the
     spectrum falls by many decades (a wave spectrum's cut-off below its
     peak, a hull's zero): there the leaked power is far above the model's.
@@ -316,6 +323,12 @@ class DebiasedKernel:
         half[:n] = a[n - 1 :]
         self.a_half = half
         self.bins = 2 * np.arange(1, n // 2)
+        self.taper_w = w
+        W = np.fft.rfft(w)[1 : n // 2]
+        q = np.conj(W) * np.exp(2j * np.pi * np.arange(1, n // 2) / n)
+        self.mt_alpha = W.real + q.real
+        self.mt_beta = W.imag + q.imag
+        self.W2_n4 = (W.real**2 + W.imag**2) / float(n) ** 4
         # both transforms' constants folded into the lag window (one pass fewer)
         self.a_scaled = half * ((0.5 / (2 * n * dt)) / n**2)
         ws = 2 * np.pi / dt
@@ -349,9 +362,40 @@ class DebiasedKernel:
             s = s + np.exp(log_nyq)[:, None] / ((o2 - wa2) ** 2 + g2 * wa2)
         # c(tau) = irfft(S_two-sided = G/2, 2N) / T  ==  DCT-I(G/2) / (2N T) for an even spectrum
         c = dct(s, type=1, axis=1) * (0.5 / (2 * self.n * self.dt))
+        mean_terms = self._mean_terms(c, sigma_noise)
         c *= self.a_half
         e = dct(c, type=1, axis=1) / self.n**2
-        return e[:, self.bins] + (sigma_noise**2 / self.n)[:, None]
+        return e[:, self.bins] + (sigma_noise**2 / self.n)[:, None] + mean_terms
+
+    def _mean_terms(self, c, sigma_noise, scale: float = 1.0):
+        """The change in ``E|Z(nu)|²`` from removing the record's mean, (W, M).
+
+        ``scale * c`` (W, N + 1) is the signal's autocovariance at lags 0..N; the
+        noise's ``sigma_noise²`` at lag 0 is added here.  With ``P`` the prefix
+        sums of the autocovariance, ``r_t = P(t) + P(N-1-t) - c(0)``; the taper is
+        symmetric, so ``sum_t w_t P(N-1-t) e_t = e^{2 pi i nu/N} conj(F)`` with
+        ``F = rfft(w P)``: one transform per walker.
+        """
+        n = self.n
+        w = c.shape[0]
+        if getattr(self, "_mt_bufs", (None,))[0] != w:
+            self._mt_bufs = (w, np.empty((w, n)))
+        P = self._mt_bufs[1]
+        noise = sigma_noise * sigma_noise
+        np.cumsum(c[:, :n], axis=1, out=P)
+        P *= scale
+        P += noise[:, None]
+        c0 = scale * c[:, 0] + noise
+        total = 2.0 * P.sum(axis=1) - n * c0  # sum_t r_t
+        P *= self.taper_w
+        F = rfft(P, axis=1, overwrite_x=True)[:, 1 : n // 2]
+        # Re(W* A) = alpha Re F + beta Im F - c(0) |W|², A = F + e^{2 pi i nu/N} conj F - c(0) W
+        cross = F.real * self.mt_alpha
+        cross += F.imag * self.mt_beta
+        out = cross
+        out *= -2.0 / float(n) ** 3
+        out += (total[:, None] + (2.0 * n) * c0[:, None]) * self.W2_n4
+        return out
 
     def expected(self, omega0, gamma, sigma_noise, log_psd_fine, log_nyq):
         """Expected tapered periodogram at the analysis bins, (W, M) (a new array)."""
@@ -372,6 +416,7 @@ class DebiasedKernel:
             Y /= Z
             S += Y  # the one-sided spectrum S_x on the fine grid
             c = dct(S, type=1, axis=1, overwrite_x=True)
+            mean_terms = self._mean_terms(c, sigma_noise, 0.5 / (2 * n * self.dt))
             c *= self.a_scaled
             if n % 2 == 0:
                 # the analysis bins are the even outputs 2 nu: cos(2 pi nu tau / N) is even about
@@ -385,6 +430,7 @@ class DebiasedKernel:
             else:
                 e = dct(c, type=1, axis=1, overwrite_x=True)
                 np.add(e[:, self.bins], ((sigma_noise * sigma_noise) / n)[:, None], out=out)
+            out += mean_terms
         slow = _slow_walkers(o2, q2, self.wn2)
         if slow is not None:
             out[slow] = self.expected_reference(omega0[slow], gamma[slow], sigma_noise[slow], log_psd_fine[slow],
