@@ -142,7 +142,7 @@ def test_cap_is_reported(quick_card):
 
 
 def test_screened_staged_search_finds_a_boat_resonance_the_peaks_miss():
-    """A sailboat_pitch prior draw (calibration seed 2025, simulation 1: f0 0.78 Hz, T_p 9.8 s)
+    """A sailboat_pitch prior draw (calibration seed 2025, simulation 55: f0 0.69 Hz, above the hull's first zero)
     on which the periodogram-peak starts end in a mode hundreds of nats below the truth;
     the screened, staged search reaches the truth's log posterior and its resonance."""
     import copy
@@ -157,7 +157,7 @@ def test_screened_staged_search_finds_a_boat_resonance_the_peaks_miss():
     from vida_bayes.simulate._card import calibration_rest, truth_from_prior
 
     card = load_card("sailboat_pitch")
-    sim_rng, fit_seed, _ = simulation_seeds(2025, 1)
+    sim_rng, fit_seed, _ = simulation_seeds(2025, 55)
     kwargs, theta_true = truth_from_prior(card, 180.0, 10.0, sim_rng)
     y = simulate_oscillator(duration=180.0, fps=10.0, rng=sim_rng, **kwargs).y
     rest = calibration_rest(card) or fit_run.RestSpec.from_card(card)

@@ -182,7 +182,7 @@ SCREEN_KEEP = 6
 SCREEN_SEPARATION = 0.1
 #: Iterations of the first, ``(omega0, gamma)``-fixed stage of a staged start, and how many starts go on.
 STAGE_ITER = 60
-STAGE_KEEP = 4
+STAGE_KEEP = 8
 
 
 def screened_starts(model: OscillatorModel, paper: PaperEstimate, n_draws: int, rng: np.random.Generator, keep: int = SCREEN_KEEP):
@@ -232,10 +232,12 @@ def staged_map(model: OscillatorModel, starts):
     resonance in the race.  The :data:`STAGE_KEEP` best after the stage are
     optimised freely.
     """
+    held = model.phenomenon.staged_hold(model) if model.phenomenon is not None else []
     first = []
     for x0 in starts:
         bounds = [(None, None)] * model.ndim
-        bounds[0], bounds[1] = (x0[0], x0[0]), (x0[1], x0[1])
+        for col in [0, 1, *held]:
+            bounds[col] = (x0[col], x0[col])
         try:
             x1, lp1, _ = find_map(model, [x0], bounds=bounds, maxiter=STAGE_ITER)
         except RuntimeError:  # no finite start

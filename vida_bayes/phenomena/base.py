@@ -75,6 +75,10 @@ class Phenomenon:
     def log_gain(self, model, theta, omega=None):
         return None, None
 
+    def staged_hold(self, model) -> list:
+        """Columns of ``theta`` held, with ``omega0`` and ``gamma``, in the first stage of a staged start."""
+        return []
+
     def scale_coordinate(self, model):
         """``(index, power)``: the force PSD is proportional to ``exp(power * theta[index])``, or ``None``
         when the knots set the scale (used to match a start's variance to the data's)."""

@@ -144,6 +144,11 @@ class WavePhenomenon(Phenomenon):
         a = self.median("added_inertia") if added is None else np.asarray(added)[:, None]
         return hull_transfer(omega[None, :], la, d, h, a)
 
+    def staged_hold(self, model):
+        # the hull's zeros move with its length: let the sea and the knots settle first, or the
+        # optimiser slides the length across a zero into a basin the tight prior forbids
+        return [model.n_base, model.n_base + 1]
+
     def scale_coordinate(self, model):
         # G_eta is proportional to H_s^2 (JONSWAP); the free spectrum's knots carry the scale themselves
         return (model.n_base + 2, 2.0) if self.spectrum == "jonswap" else None
