@@ -121,7 +121,8 @@ def test_force_draws_cover_the_true_force(generic_card):
         g, h, _ = F.wiener_terms(res.model, th, omega=omega)
         return g, np.conj(h)
 
-    bad = corr(lowpass(F.latent_draws(res.model, theta[:1], wrong, mean_only=True)[0]))
+    # (the same 50 draws as the good one: one draw's mean is a noisier yardstick)
+    bad = corr(lowpass(F.latent_draws(res.model, theta[:50], wrong, mean_only=True).mean(axis=0)))
     assert bad["inner"] < good["inner"] - 0.1, (bad, good)
 
 
