@@ -104,19 +104,43 @@ def _ess_min(idata_or_arrays):
     return min(float(az.ess(np.asarray(a), method="bulk")) for a in idata_or_arrays)
 
 
+def _vida_fit(r, tmp, rep):
+    """``vida fit`` on the record ``r`` as a user runs it; ``(wall s, fit folder)``."""
+    tracks = tmp / "tracks.csv"
+    if not tracks.exists():
+        tracks.write_text("t,x0\n" + "\n".join(f"{t:.12g},{v:.9g}" for t, v in zip(r.t, r.y)) + "\n")
+    t0 = time.perf_counter()
+    subprocess.run([str(ROOT / ".venv/bin/vida"), "fit", str(tracks), "--out", str(tmp / f"fit{rep}"),
+                    "--seed", str(rep), "--no-progress"], check=True, capture_output=True)
+    return time.perf_counter() - t0, tmp / f"fit{rep}"
+
+
+def _all_parameters(folder):
+    """Smallest bulk ESS and largest R-hat over every sampled parameter (the knots included) in posterior.nc."""
+    import arviz as az
+
+    post = az.from_netcdf(folder / "posterior.nc").posterior
+    names = ["omega0", "gamma", "sigma_noise", "log_force_psd"]
+    ess = az.ess(post[names], method="bulk")
+    rhat = az.rhat(post[names])
+    return min(float(ess[k].min()) for k in names), max(float(rhat[k].max()) for k in names)
+
+
 def fit():
     import arviz as az
 
+    # the issue's record: one mode, a red force spectrum, 60 s at 30 fps
+    red = simulate_oscillator(2 * np.pi * 0.8, 2 * 0.05 * 2 * np.pi * 0.8, red_psd(2000.0, 0.3, 5 / 3), 60, FPS, 0.05, rng=12)
+    tmp_red = Path(tempfile.mkdtemp())
+    red_rows = []
+    for rep in range(3):
+        wall, folder = _vida_fit(red, tmp_red, rep)
+        red_rows.append((wall, *_all_parameters(folder)))
     r = simulate_oscillator(2 * np.pi * 0.8, 0.4, white_psd(300.0), 60, FPS, 0.05, rng=5)
     tmp = Path(tempfile.mkdtemp())
-    lines = "t,x0\n" + "\n".join(f"{t:.12g},{v:.9g}" for t, v in zip(r.t, r.y))
-    (tmp / "tracks.csv").write_text(lines + "\n")
     rows = []
     for rep in range(3):
-        t0 = time.perf_counter()
-        subprocess.run([str(ROOT / ".venv/bin/vida"), "fit", str(tmp / "tracks.csv"), "--out", str(tmp / f"fit{rep}"),
-                        "--seed", str(rep), "--no-progress"], check=True, capture_output=True)
-        wall = time.perf_counter() - t0
+        wall, _ = _vida_fit(r, tmp, rep)
         s = json.loads((tmp / f"fit{rep}" / "summary.json").read_text())
         ess = min(s["parameters"][k]["ess_bulk"] for k in ("omega0", "gamma", "sigma_noise"))
         rhat = max(s["parameters"][k]["r_hat"] for k in ("omega0", "gamma", "sigma_noise"))
@@ -154,6 +178,11 @@ def fit():
     ours = np.array(rows)
     ess_s = ours[:, 1] / ours[:, 0]
     text = (
+        "Red-force record (f0 0.8 Hz, ζ 0.05, σ_noise 0.05 px, N = 1800): target every parameter r_hat ≤ 1.01,\n"
+        "ess_bulk ≥ 400, ≤ 10 s wall.\n\n"
+        "| run | wall (s, process start to summary.json) | min bulk ESS, every sampled parameter | max r_hat, every sampled parameter |\n|---|---|---|---|\n"
+        + "\n".join(f"| vida fit seed {i} | {w:.1f} | {e:.0f} | {rh:.3f} |" for i, (w, e, rh) in enumerate(red_rows))
+        + "\n\nWhite-force record (f0 0.8 Hz, γ 0.4 1/s, σ_noise 0.05 px), against celerite2 + emcee on the same data:\n\n"
         "| run | wall (s, process start to summary.json) | min bulk ESS (omega0, gamma, sigma_noise) | max r_hat | ESS/s |\n|---|---|---|---|---|\n"
         + "\n".join(f"| vida fit seed {i} | {w:.1f} | {e:.0f} | {rh:.3f} | {e / w:.0f} |" for i, (w, e, rh, *_) in enumerate(rows))
         + f"\n| celerite2 + emcee, 32 walkers × 3000 steps (tau {tau:.0f}) | {wall_c:.1f} | {ess_c:.0f} | {rhat_c:.3f} | {ess_c / wall_c:.0f} |\n\n"

@@ -285,7 +285,8 @@ def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_pat
     import sys
 
     out = tmp_path / "interrupted"
-    cmd = [sys.executable, "-c", "from vida_bayes.cli import main; raise SystemExit(main())", "calibrate",
+    # faulthandler: a run that does not stop is sent SIGABRT and its threads' stacks end up in the message
+    cmd = [sys.executable, "-X", "faulthandler", "-c", "from vida_bayes.cli import main; raise SystemExit(main())", "calibrate",
            "--model", str(card_path), "--sims", "40", "--jobs", "2", "--seed", str(SEED),
            "--duration", str(DURATION), "--fps", str(FPS), "--no-progress", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -296,7 +297,15 @@ def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_pat
         assert proc.poll() is None, "the run ended before it could be interrupted"
         proc.send_signal(getattr(signal, signame))
         t0 = time.time()
-        _, err = proc.communicate(timeout=30)
+        try:
+            _, err = proc.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            proc.send_signal(signal.SIGABRT)
+            try:
+                _, err = proc.communicate(timeout=10)
+            except subprocess.TimeoutExpired as exc:  # a child still holds the pipes
+                err = exc.stderr.decode() if isinstance(exc.stderr, bytes) else str(exc.stderr)
+            raise AssertionError("the run did not stop within 30 s of the signal:\n" + err[-12000:])
         stopped_in = time.time() - t0
     finally:
         if proc.poll() is None:

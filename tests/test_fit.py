@@ -52,13 +52,13 @@ def test_stuck_walker_detection():
     assert len(stuck) == 0
 
 
-# The white case's tracking noise is 0.2 px: with 0.05 px the force-driven floor at Nyquist is only
-# e^3.8 below the noise, the top knot can carry it, and the posterior has an L-shaped arm down to the
-# noise prior's bound (17 % of the draws) that no move here mixes through within the cap (README,
-# known problems); that record is kept as the fit benchmark's.
+# The white case's tracking noise is light (0.05 px): the force-driven floor at Nyquist is only e^3.8
+# below the noise, the top knot can carry it, and the posterior of sigma_noise has an L-shaped arm
+# down to the prior's bound (about 20 % of the draws), which the sampler crosses only in its floor
+# coordinates (before them these fits ran into the cap).
 @pytest.mark.parametrize(
     "name,psd,omega0,zeta,sigma_noise,seed",
-    [("white", white_psd(300.0), 2 * np.pi * 1.2, 0.03, 0.2, 11), ("red", red_psd(2000.0, 0.3, 5 / 3), 2 * np.pi * 0.8, 0.05, 0.05, 12)],
+    [("white", white_psd(300.0), 2 * np.pi * 1.2, 0.03, 0.05, 11), ("red", red_psd(2000.0, 0.3, 5 / 3), 2 * np.pi * 0.8, 0.05, 0.05, 12)],
 )
 def test_bayesian_fit_recovers_omega0_and_gamma(generic_card, name, psd, omega0, zeta, sigma_noise, seed):
     gamma = 2 * zeta * omega0

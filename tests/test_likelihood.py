@@ -247,3 +247,63 @@ def test_debiased_expectation_models_the_mean_removal_at_the_lowest_bins():
     lam, _ = model.expected_power(theta[None])
     ratio = acc[:8] / lam[0, :8]
     assert 0.8 < ratio.mean() < 1.25, ratio
+
+
+def test_bin_correlation_equals_the_dense_covariance_of_the_tapered_dft():
+    """cov(Z_j, Z_k) = g_j^H C g_k and E[Z_j Z_k] = g_j^T C g_k (g as above); cov(I_j, I_k) =
+    |cov|² + |pseudo|² for Gaussian Z: the correlation against that, built directly for n = 96."""
+    from scipy.linalg import toeplitz
+
+    from vida_bayes.fit.likelihood import bin_correlation, bin_correlation_weights, taper
+
+    n, sigma = 96, 0.2
+    lags = np.arange(n)
+    autocov = np.exp(-0.05 * lags) * np.cos(0.9 * lags)  # a narrow-band record: correlated bins
+    C = toeplitz(autocov) + sigma**2 * np.eye(n)
+    w, t = taper(n), np.arange(n)
+    bins = np.arange(1, n // 2)
+    G = []
+    for nu in bins:
+        e = np.exp(-2j * np.pi * nu * t / n)
+        G.append((w * e - np.sum(w * e) / n) / n)
+    G = np.array(G)
+    cov = np.conj(G) @ C @ G.T
+    pseudo = G @ C @ G.T
+    c2 = np.abs(cov) ** 2 + np.abs(pseudo) ** 2
+    expected = c2 / np.sqrt(np.outer(np.diag(c2), np.diag(c2)))
+    corr = bin_correlation(autocov, sigma, n, bins)
+    assert np.allclose(corr, expected, rtol=1e-9, atol=1e-14)
+    weights = bin_correlation_weights(corr)
+    assert weights.min() < 0.7 < weights.max() <= 1.0  # the record does have correlated bins
+
+
+def test_bin_correlation_of_a_boat_matches_simulated_records():
+    """sailboat_pitch simulation 21 (calibration seed 2025), whose bins below 0.1 Hz hold mostly leaked
+    power: the model's correlation of the periodogram values, averaged over bands, against 200 simulated
+    records' sample correlation (measured: 0.656 against 0.653 below 0.05 Hz, 0.064 against
+    0.062 at 0.6-1 Hz); and the weights there far below 1, near 1 above 2 Hz."""
+    import copy
+
+    from vida_bayes.calibration._sim import simulation_seeds
+    from vida_bayes.cards import load_card
+    from vida_bayes.fit.likelihood import bin_correlation_weights
+    from vida_bayes.fit.run import RestSpec
+    from vida_bayes.simulate._card import truth_from_prior
+
+    card = load_card("sailboat_pitch")
+    sim_rng, _, _ = simulation_seeds(2025, 21)
+    kwargs, theta = truth_from_prior(card, 180.0, 10.0, sim_rng)
+    P = np.array([tapered_power(simulate_oscillator(duration=180.0, fps=10.0, rng=np.random.default_rng(5000 + k),
+                                                    **kwargs).y) for k in range(200)])
+    y = simulate_oscillator(duration=180.0, fps=10.0, rng=np.random.default_rng(1), **kwargs).y
+    model = OscillatorModel(y, 0.1, card, phenomenon=copy.copy(card.phenomenon).bind(y, 0.1, RestSpec(), {}))
+    corr = model.bin_correlation(theta)
+    mc = np.corrcoef(P.T)
+    f = np.arange(1, P.shape[1] + 1) / 180.0
+    for lo, hi, tol in ((0.0, 0.05, 0.08), (0.05, 0.1, 0.08), (0.6, 1.0, 0.03), (1.0, 2.0, 0.02)):
+        band = np.flatnonzero((f >= lo) & (f < hi))
+        off = ~np.eye(len(band), dtype=bool)
+        m, e = corr[np.ix_(band, band)][off].mean(), mc[np.ix_(band, band)][off].mean()
+        assert abs(m - e) < tol, (lo, hi, m, e)
+    weights = bin_correlation_weights(corr)
+    assert weights[f < 0.05].max() < 0.3 and weights[f > 2].min() > 0.85

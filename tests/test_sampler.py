@@ -98,44 +98,78 @@ def test_vectorised_autocorrelation_time_equals_emcee():
     assert np.all(np.isfinite(_autocorr_time(x)))
 
 
-class _SkewedFloor:
-    """A NoiseFloorProposal whose noise shift is 20 % too large: no longer symmetric."""
+class _GaussianWithFloor:
+    """A correlated 5-D Gaussian in ``theta`` that offers floor coordinates, as the model does."""
 
-    def __init__(self, inner):
-        self.inner = inner
+    def __init__(self, coords_cls):
+        rng = np.random.default_rng(0)
+        a = rng.normal(size=(5, 5))
+        self.cov = a @ a.T / 5 + 0.3 * np.eye(5)
+        self.mean = rng.normal(size=5)
+        self.prec = np.linalg.inv(self.cov)
+        self.coords_cls = coords_cls
 
-    def __call__(self, coords, random):
-        proposed, ratio = self.inner(coords, random)
-        col = self.inner.sigma_index
-        proposed[:, col] += 0.2 * (proposed[:, col] - coords[:, col])
-        return proposed, ratio
+    def __call__(self, x):
+        d = x - self.mean
+        return -0.5 * np.einsum("ij,jk,ik->i", d, self.prec, d)
+
+    def floor_coordinates(self):
+        # ln a depends on the unmapped columns 0 and 1 only, as on omega0 and gamma in the model
+        return self.coords_cls(lambda th: np.sin(th[:, 0]) + 0.5 * th[:, 1], 2, 4, dt=0.1)
 
 
-@pytest.mark.parametrize("skewed", [False, True])
-def test_noise_floor_move_keeps_the_target(skewed):
-    """The floor move (half the steps, with DE) on a correlated 5-D Gaussian: the moments hold;
-    the same check fails for a version whose map is not its own inverse."""
-    from vida_bayes.fit.sampler import NoiseFloorProposal
+def _floor_coordinates_with_a_wrong_noise_share():
+    """``ln B = ln F - ln(1 + e^{l/2})`` (half the split): the Jacobian varies from 1/2 to 1/4."""
+    from vida_bayes.fit.sampler import FloorCoordinates
 
-    rng = np.random.default_rng(0)
-    a = rng.normal(size=(5, 5))
-    cov = a @ a.T / 5 + 0.3 * np.eye(5)
-    mean = rng.normal(size=5)
-    prec = np.linalg.inv(cov)
+    class Broken(FloorCoordinates):
+        def from_sampling(self, z):
+            theta = super().from_sampling(z)
+            flat = theta.reshape(-1, theta.shape[-1])
+            zf = z.reshape(flat.shape)
+            log_b = zf[:, self.knot_index] - np.logaddexp(0.0, 0.5 * zf[:, self.sigma_index])
+            flat[:, self.sigma_index] = 0.5 * (log_b - self.log_2dt)
+            return theta
 
-    def log_prob(x):
-        d = x - mean
-        return -0.5 * np.einsum("ij,jk,ik->i", d, prec, d)
+    return Broken
 
-    # ln a depends on the unmoved columns 0 and 1 only, as omega0 and gamma do in the model
-    move = NoiseFloorProposal(lambda th: np.sin(th[:, 0]) + 0.5 * th[:, 1], 2, [4], dt=0.1)
-    if skewed:
-        move = _SkewedFloor(move)
-    sampler = emcee.EnsembleSampler(32, 5, log_prob, moves=[(emcee.moves.MHMove(move), 0.5), (emcee.moves.DEMove(), 0.5)],
-                                    vectorize=True)
-    sampler.random_state = np.random.RandomState(1).get_state()
-    sampler.run_mcmc(mean + 0.1 * rng.normal(size=(32, 5)), 20000, progress=False)
-    flat = sampler.get_chain(discard=1000, flat=True)
-    err = np.abs(flat.mean(axis=0) - mean) / np.sqrt(np.diag(cov))
-    # measured: at most 0.015 sd for the move, 0.054 for the skewed one
-    assert (err.max() < 0.03) != skewed, err
+
+def test_floor_coordinates_are_inverse_maps_with_a_constant_jacobian():
+    from vida_bayes.fit.sampler import FloorCoordinates
+
+    coords = _GaussianWithFloor(FloorCoordinates).floor_coordinates()
+    rng = np.random.default_rng(1)
+    theta = rng.normal(size=(50, 5)) * 2
+    z = coords.to_sampling(theta)
+    assert np.allclose(coords.from_sampling(z), theta, atol=1e-10)
+    assert np.allclose(coords.from_sampling(z[None]), theta[None], atol=1e-10)  # any leading shape
+    # |det d(ln F, l) / d(k_top, ln sigma)| = 2 everywhere (central differences)
+    h = 1e-6
+    for x in theta[:10]:
+        jac = np.empty((5, 5))
+        for j in range(5):
+            e = np.zeros(5)
+            e[j] = h
+            jac[:, j] = (coords.to_sampling((x + e)[None])[0] - coords.to_sampling((x - e)[None])[0]) / (2 * h)
+        assert abs(abs(np.linalg.det(jac)) - 2.0) < 1e-5
+
+
+@pytest.mark.parametrize("broken", [False, True])
+def test_sampling_in_floor_coordinates_keeps_the_target(broken):
+    """``run_emcee`` in floor coordinates (the model's path) on a correlated 5-D Gaussian in ``theta``:
+    the moments hold; with a map whose Jacobian is not constant the same check fails."""
+    from vida_bayes.cards import SamplerSettings
+    from vida_bayes.fit.sampler import FloorCoordinates, run_emcee
+
+    target = _GaussianWithFloor(_floor_coordinates_with_a_wrong_noise_share() if broken else FloorCoordinates)
+    rng = np.random.default_rng(2)
+    p0 = target.mean + 0.1 * rng.normal(size=(24, 5))
+    settings = SamplerSettings(min_steps=6000, max_steps=6000, check_every=500)
+    run = run_emcee(target, p0, settings, seed=3, progress=False)
+    assert run.floor_coordinates
+    flat = run.chain[run.burn_in :].reshape(-1, 5)
+    err = np.abs(flat.mean(axis=0) - target.mean) / np.sqrt(np.diag(target.cov))
+    sd_err = np.abs(np.log(flat.std(axis=0) / np.sqrt(np.diag(target.cov))))
+    worst = max(err.max(), sd_err.max())
+    # measured over seeds 3-6: 0.006-0.014 sd (or log-sd) for the map, 0.10-0.12 for the broken one
+    assert (worst < 0.05) != broken, (err, sd_err)

@@ -22,6 +22,9 @@ MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
 #: ``auto``: the tapered Whittle likelihood, switched to the debiased one when the resonance is
 #: narrow for the record (see :data:`vida_bayes.fit.run.AUTO_DEBIAS_DECAYS`).
 LIKELIHOODS = ("tapered_whittle", "debiased_whittle", "auto")
+#: ``correlation``: each bin's Whittle term weighted by the inverse row sum of the bins' correlation at
+#: the mode (:func:`vida_bayes.fit.likelihood.bin_correlation_weights`); implies the debiased likelihood.
+BIN_WEIGHTS = ("none", "correlation")
 _TOP_KEYS = {"card", "prior", "force_spectrum", "rest", "sampler", "simulate", "phenomenon", "likelihood"}
 _CARD_KEYS = {"name", "description", "signal", "signal_units"}
 _PRIOR_KEYS = {"omega0", "zeta", "gamma", "sigma_noise"}
@@ -106,6 +109,7 @@ class Card:
     phenomenon: object = None
     band_hz: list | None = None
     likelihood: str = "tapered_whittle"
+    bin_weights: str = "none"
 
     def lowest_frequency_hz(self) -> float:
         """Lowest natural frequency the prior allows (Hz)."""
@@ -222,10 +226,13 @@ def card_from_dict(raw: dict, path: Path | None = None) -> Card:
             raise VidaInputError(f"force_spectrum.band_hz: expected [LOW, HIGH] in Hz with 0 < LOW < HIGH, got {band_hz!r}")
 
     lik = raw.get("likelihood", {})
-    _check_keys(lik, {"kind"}, "likelihood")
+    _check_keys(lik, {"kind", "bin_weights"}, "likelihood")
     likelihood = lik.get("kind", "tapered_whittle")
     if likelihood not in LIKELIHOODS:
         raise VidaInputError(f"likelihood.kind: one of {', '.join(LIKELIHOODS)}, got {likelihood!r}")
+    bin_weights = lik.get("bin_weights", "none")
+    if bin_weights not in BIN_WEIGHTS:
+        raise VidaInputError(f"likelihood.bin_weights: one of {', '.join(BIN_WEIGHTS)}, got {bin_weights!r}")
 
     rest = raw.get("rest", {})
     _check_keys(rest, _REST_KEYS, "rest")
@@ -287,4 +294,5 @@ def card_from_dict(raw: dict, path: Path | None = None) -> Card:
         phenomenon=phenomenon,
         band_hz=band_hz,
         likelihood=likelihood,
+        bin_weights=bin_weights,
     )

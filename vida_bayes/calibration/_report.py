@@ -89,23 +89,20 @@ def _plots(out: Path, names, ok, n_rank: int) -> list[str]:
     plt.close(fig)
     files.append("ranks.png")
 
-    # ECDF difference with simultaneous 95 % bands (ArviZ)
+    # ECDF difference with the simultaneous 95 % band (ArviZ's): every parameter has the same number
+    # of ranks, so one band serves all panels (computing it per panel was 0.3 s each)
+    from arviz.stats.ecdf_utils import ecdf_confidence_band
+
     fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.4 * rows), squeeze=False)
     grid = np.linspace(0, 1, 101)[1:-1]
+    lower, upper = ecdf_confidence_band(n, grid, grid, prob=0.95, method="optimized")
     for ax, name in zip(axes.flat, names):
-        pit = np.array([r["parameters"][name]["pit"] for r in ok])
-        az.plot_ecdf(
-            pit,
-            cdf=stats.uniform().cdf,
-            difference=True,
-            confidence_bands=True,
-            ci_prob=0.95,
-            eval_points=grid,
-            random_state=0,
-            ax=ax,
-            show=False,
-        )
+        pit = np.sort([r["parameters"][name]["pit"] for r in ok])
+        ecdf = np.searchsorted(pit, grid, side="right") / n
+        ax.fill_between(grid, lower - grid, upper - grid, color="C0", alpha=0.2, step="post", lw=0)
+        ax.step(grid, ecdf - grid, where="post", color="C0", lw=1.0)
         ax.axhline(0, color="0.5", lw=0.8)
+        ax.set_xlim(0, 1)
         ax.set_title(name, fontsize=9)
         ax.tick_params(labelsize=7)
     for ax in list(axes.flat)[len(names):]:

@@ -338,7 +338,30 @@ class DebiasedKernel:
         self.Fsum = np.ascontiguousarray(fsum)
         self.Fden = np.ascontiguousarray(prod)
         self.ones = np.ones(len(self.bins))
+        self.power_weighted = self.power
+        self.bin_weights = None
         self._buffers = {}
+
+    def set_bin_weights(self, weights) -> None:
+        """Weight each bin's Whittle term (``None``: all 1); see :func:`bin_correlation_weights`."""
+        if weights is None:
+            self.ones, self.power_weighted, self.bin_weights = np.ones(len(self.bins)), self.power, None
+            return
+        weights = np.asarray(weights, dtype=float)
+        self.ones, self.power_weighted, self.bin_weights = weights, weights * self.power, weights
+
+    def autocovariance(self, omega0, gamma, log_psd_fine, log_nyq) -> np.ndarray:
+        """The signal's autocovariance at lags 0..N (no tracking noise), (W, N + 1)."""
+        o2 = (omega0 * omega0)[:, None]
+        g2 = (gamma * gamma)[:, None]
+        w2 = self.w_fine**2
+        s = np.exp(log_psd_fine) / ((o2 - w2) ** 2 + g2 * w2)
+        ws = 2 * np.pi / self.dt
+        for sign in (-1.0, 1.0):
+            wa2 = (self.w_fine + sign * ws) ** 2
+            s = s + np.exp(log_nyq)[:, None] / ((o2 - wa2) ** 2 + g2 * wa2)
+        # c(tau) = irfft(S_two-sided = G/2, 2N) / T  ==  DCT-I(G/2) / (2N T) for an even spectrum
+        return dct(s, type=1, axis=1) * (0.5 / (2 * self.n * self.dt))
 
     def _bufs(self, w: int):
         b = self._buffers.get(w)
@@ -352,16 +375,7 @@ class DebiasedKernel:
 
     def expected_reference(self, omega0, gamma, sigma_noise, log_psd_fine, log_nyq):
         """:meth:`expected` the plain way (two full DCT-Is, broadcasting passes); the test reference."""
-        o2 = (omega0 * omega0)[:, None]
-        g2 = (gamma * gamma)[:, None]
-        w2 = self.w_fine**2
-        s = np.exp(log_psd_fine) / ((o2 - w2) ** 2 + g2 * w2)
-        ws = 2 * np.pi / self.dt
-        for sign in (-1.0, 1.0):
-            wa2 = (self.w_fine + sign * ws) ** 2
-            s = s + np.exp(log_nyq)[:, None] / ((o2 - wa2) ** 2 + g2 * wa2)
-        # c(tau) = irfft(S_two-sided = G/2, 2N) / T  ==  DCT-I(G/2) / (2N T) for an even spectrum
-        c = dct(s, type=1, axis=1) * (0.5 / (2 * self.n * self.dt))
+        c = self.autocovariance(omega0, gamma, log_psd_fine, log_nyq)
         mean_terms = self._mean_terms(c, sigma_noise)
         c *= self.a_half
         e = dct(c, type=1, axis=1) / self.n**2
@@ -450,8 +464,65 @@ class DebiasedKernel:
         x = lam if overwrite else np.empty_like(lam)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             np.divide(1.0, lam, out=r)
-            ll = r @ self.power
+            ll = r @ self.power_weighted
             np.log(lam, out=x)
             ll += x @ self.ones
             np.negative(ll, out=ll)
         return np.where(np.isfinite(ll), ll, -np.inf)
+
+
+def bin_correlation(autocov, sigma_noise: float, n: int, bins, fraction: float = TAPER_FRACTION) -> np.ndarray:
+    """Correlation matrix of the tapered periodogram's values at ``bins`` under a Gaussian model.
+
+    Exact for a record of length ``n`` with the autocovariance ``autocov``, its
+    mean removed and the taper applied: ``C = F D_w P Gamma P D_w F^H`` and the
+    pseudo-covariance ``F D_w P Gamma P D_w F^T`` (``P = I - 11'/n``), with
+    ``cov(I_j, I_k) = |C_jk|² + |C'_jk|²``.  Cost: dense ``n × n`` arrays and
+    ``2n`` FFTs of length ``n`` (about 1 s at n = 1800).
+
+    Parameters
+    ----------
+    autocov : ndarray, shape (>= n,)
+        The signal's autocovariance at lags 0..n-1 (signal units²), without the noise.
+    sigma_noise : float
+        White tracking noise (signal units).
+    n : int
+        Record length (samples).
+    bins : ndarray of int
+        The analysis bins (DFT indices).
+    """
+    from scipy.linalg import toeplitz
+
+    c = np.array(autocov[:n], dtype=float)
+    c[0] += sigma_noise**2
+    gam = toeplitz(c)
+    row = gam.mean(axis=1)  # P Gamma P: the record's mean removed
+    gam -= row[:, None]
+    gam -= row[None, :]
+    gam += row.mean()
+    w = taper(n, fraction)
+    gam *= w[:, None]
+    gam *= w[None, :]
+    x = np.fft.fft(gam, axis=0)[bins]  # F_b M, up to 1/n
+    cov = np.conj(np.fft.fft(np.conj(x), axis=1)[:, bins])  # F_b M F_b^H
+    pseudo = np.fft.fft(x, axis=1)[:, bins]  # F_b M F_b^T
+    c2 = np.abs(cov) ** 2 + np.abs(pseudo) ** 2
+    var = np.diag(c2).copy()
+    return c2 / np.sqrt(var[:, None] * var[None, :])
+
+
+def bin_correlation_weights(corr) -> np.ndarray:
+    """Weights ``1 / sum_k corr(I_j, I_k)`` for the Whittle terms, from :func:`bin_correlation`.
+
+    The Whittle likelihood treats the bins as independent.  Where a steep
+    spectrum's leaked power dominates (below a wave spectrum's cut-off, at a
+    hull's zero) the tapered DFT at many adjacent bins is the same leaked
+    peak, and their periodogram values move together (measured on a simulated
+    boat: mean correlation 0.66 between the bins below 0.05 Hz, 0.002 between
+    those at 1-2 Hz): counted as independent they overstate what the record
+    says about the peak's shape.  Weighting each term by the inverse of its
+    row sum counts a block of ``m`` fully correlated bins once (each weight
+    ``1/m``) and leaves independent bins at 1 — the effective-sample-size
+    correction of equicorrelated observations.
+    """
+    return 1.0 / np.asarray(corr).sum(axis=1)

@@ -176,7 +176,8 @@ class OscillatorModel:
             log_psd, log_nyq = log_psd + gain, log_nyq + gain_nyq
         return model_spectrum(self.omega, p["omega0"], p["gamma"], p["sigma_noise"], log_psd, log_nyq, self.dt, self.n)
 
-    def _debiased_expected(self, theta):
+    def _fine_log_psd(self, theta):
+        """``(p, ln G_u on the debiased kernel's fine grid, ln G_u at Nyquist)``, the phenomenon's gain included."""
         p = self.unpack(theta)
         log_fine = p["log_psd_knots"] @ self.debiased.B_fine.T
         log_nyq = p["log_psd_knots"][:, -1]
@@ -184,7 +185,33 @@ class OscillatorModel:
             gain, gain_nyq = self.phenomenon.log_gain(self, theta, omega=self._omega_fine)
             if gain is not None:
                 log_fine, log_nyq = log_fine + gain, log_nyq + gain_nyq
+        return p, log_fine, log_nyq
+
+    def _debiased_expected(self, theta):
+        p, log_fine, log_nyq = self._fine_log_psd(theta)
         return self.debiased.expected(p["omega0"], p["gamma"], p["sigma_noise"], log_fine, log_nyq)
+
+    def bin_correlation(self, theta) -> np.ndarray:
+        """:func:`~vida_bayes.fit.likelihood.bin_correlation` of the record's bins under ``theta`` (D,)."""
+        from .likelihood import bin_correlation
+
+        self.use_debiased()
+        theta = np.atleast_2d(theta)
+        p, log_fine, log_nyq = self._fine_log_psd(theta)
+        c = self.debiased.autocovariance(p["omega0"], p["gamma"], log_fine, log_nyq)[0]
+        return bin_correlation(c, float(p["sigma_noise"][0]), self.n, np.arange(1, self.n // 2))
+
+    def use_bin_weights(self, theta) -> np.ndarray:
+        """Weight the debiased Whittle terms by the bins' correlation at ``theta``; returns the weights.
+
+        See :func:`~vida_bayes.fit.likelihood.bin_correlation_weights`.
+        """
+        from .likelihood import bin_correlation_weights
+
+        weights = bin_correlation_weights(self.bin_correlation(theta))
+        self.debiased.set_bin_weights(weights)
+        self.likelihood_kind = "debiased_whittle, bins weighted by their correlation"
+        return weights
 
     def log_likelihood(self, theta) -> np.ndarray:
         theta = np.atleast_2d(theta)
@@ -212,17 +239,17 @@ class OscillatorModel:
             ll = ll + self.phenomenon.extra_loglike(self, np.atleast_2d(theta))
         return ll
 
-    def noise_floor_proposal(self):
-        """A :class:`~vida_bayes.fit.sampler.NoiseFloorProposal` for this model, or ``None``.
+    def floor_coordinates(self):
+        """The :class:`~vida_bayes.fit.sampler.FloorCoordinates` the sampler works in, or ``None``.
 
         ``a`` is the displacement PSD per unit force PSD at Nyquist, ``|H(omega_N)|²``
         plus the two aliases at ``omega_N ∓ omega_s`` that the likelihood adds; a
         phenomenon's gain would enter ``a`` (and a hull's vanishes there), so
-        phenomenon cards get none.
+        phenomenon cards sample in ``theta`` itself.
         """
         if self.phenomenon is not None or self.n_knots < 2:
             return None
-        from .sampler import NoiseFloorProposal
+        from .sampler import FloorCoordinates
 
         w_n = np.pi / self.dt
 
@@ -231,7 +258,7 @@ class OscillatorModel:
             h2 = lambda w: 1.0 / ((o2 - w * w) ** 2 + g2 * w * w)  # noqa: E731
             return np.log(2.0 * h2(w_n) + h2(3.0 * w_n))
 
-        return NoiseFloorProposal(log_a, 2, [3 + self.n_knots - 1], self.dt)
+        return FloorCoordinates(log_a, 2, 3 + self.n_knots - 1, self.dt)
 
     def __call__(self, theta) -> np.ndarray:
         theta = np.atleast_2d(np.asarray(theta, dtype=float))

@@ -207,6 +207,7 @@ def sampler_summary(result) -> dict:
         "moves": _moves_text(run),
         "likelihood": getattr(result.model, "likelihood_kind", "tapered_whittle"),
         "independence_acceptance": float(getattr(run, "independence_acceptance", 0.0)),
+        "bin_weights": _bin_weights_summary(result),
         "settings": dataclasses.asdict(result.model.card.sampler),
         "map_log_prob": float(result.map_log_prob),
         "n_optimizer_starts": int(result.n_starts),
@@ -215,11 +216,27 @@ def sampler_summary(result) -> dict:
     }
 
 
+def _bin_weights_summary(result):
+    """The weights' total against the number of bins (the record's effective bins), or ``None``."""
+    w = getattr(result, "bin_weights", None)
+    if w is None:
+        return None
+    return {"effective_bins": float(np.sum(w)), "n_bins": int(len(w)), "min": float(np.min(w))}
+
+
 def _moves_text(run) -> str:
+    from .sampler import FLOOR_WEIGHT
+
+    floor = bool(getattr(run, "floor_coordinates", False))
+    share = 1.0 - FLOOR_WEIGHT if floor else 1.0
     w = float(getattr(run, "independence_weight", 0.0))
     de = 1.0 - w
-    text = f"DEMove {0.8 * de:.2f} + DESnookerMove {0.2 * de:.2f}"
-    return (f"Student-t independence MH {w:.2f} + " + text) if w > 0 else text
+    text = f"DEMove {0.8 * de * share:.2f} + DESnookerMove {0.2 * de * share:.2f}"
+    if w > 0:
+        text = f"Student-t independence MH {w * share:.2f} + " + text
+    if floor:
+        text += f" + noise-floor split random walk {FLOOR_WEIGHT:.2f}, in floor coordinates (ln F, ln A/B)"
+    return text
 
 
 def diagnostic_warnings(params: dict, min_ess: float = 400.0) -> list:

@@ -87,6 +87,8 @@ class FitResult:
     map_theta: np.ndarray | None = None
     map_log_prob: float | None = None
     n_starts: int = 0
+    #: the Whittle terms' weights (``[likelihood] bin_weights = "correlation"``), one per bin, else ``None``
+    bin_weights: np.ndarray | None = None
     elapsed_s: float = 0.0
     rest: RestSpec = field(default_factory=RestSpec)
     warnings: list = field(default_factory=list)
@@ -314,6 +316,12 @@ def fit_signal(
             # Whittle likelihood reads as extra damping; the debiased one models the blur
             model.use_debiased()
             best, best_lp, more = find_map(model, [r[1] for r in all_results[:3]])
+            all_results = all_results + more
+        if card.bin_weights == "correlation":
+            # bins whose periodogram values move together (a steep spectrum's leakage) count once
+            # as a block: weights from the bins' correlation at the mode, then the mode again
+            result.bin_weights = model.use_bin_weights(best)
+            best, best_lp, more = find_map(model, [best] + [r[1] for r in all_results[:2]])
             all_results = all_results + more
         result.map_theta, result.map_log_prob, result.n_starts = best, best_lp, len(all_results)
         cov = laplace_covariance(model, best)

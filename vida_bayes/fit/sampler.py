@@ -45,6 +45,8 @@ class SamplerRun:
     tau_history : list of (steps, max tau)
     n_reset : int
         Walkers re-seeded from the others during the (discarded) warm-up.
+    floor_coordinates : bool
+        Whether the sampler worked in :class:`FloorCoordinates` (``chain`` is always in ``theta``).
     """
 
     chain: np.ndarray
@@ -60,6 +62,7 @@ class SamplerRun:
     n_reset: int = 0
     independence_acceptance: float = 0.0
     independence_weight: float = 0.0
+    floor_coordinates: bool = False
 
 
 def _objective(fn):
@@ -232,71 +235,86 @@ class StudentTProposal:
         return cls(flat.mean(axis=0), np.cov(flat, rowvar=False), **kwargs)
 
 
-class NoiseFloorProposal:
-    """Metropolis proposal along the ridge where the high-frequency floor is split between noise and force.
+class FloorCoordinates:
+    """Sampling coordinates that straighten the ridge where the high-frequency floor is split.
 
     Above the resonance the observed spectrum is a flat floor that either white
-    tracking noise (``2 T sigma_noise²``) or a force spectrum rising as ``f⁴``
-    through ``|H|²`` can explain.  With a log-uniform prior on the noise this
-    makes an L-shaped ridge in ``(ln sigma_noise, top knot)``: walkers in its
-    far arm (the noise well below the floor, the top knot carrying it) are
-    reached and left only through its corner, which stalls both the
-    differential-evolution and the independence moves.  Measured on a
-    white-force record (f0 1.2 Hz, sigma_noise 0.05 px, generic card): without
-    this move walkers sat unmoved for 300-480 steps and the chain put 5 % of
-    its draws in the arm (``ln sigma_noise < -3.4``); with it, 17 %, with the
-    arm reaching the prior's bound — the earlier chains had missed most of it.
+    tracking noise (``B = 2 T sigma_noise²``) or a force spectrum rising as
+    ``f⁴`` through ``|H|²`` (``A = a(omega0, gamma) e^{k_top}``, aliases
+    included) can explain.  With a log-uniform prior on the noise this makes
+    an L-shaped ridge in ``(ln sigma_noise, k_top)``: walkers in its far arm
+    (the noise well below the floor, the top knot carrying it) are reached and
+    left only through its corner.  Measured on a white-force record (f0
+    1.2 Hz, sigma_noise 0.05 px, generic card) the arm holds 17 % of the
+    posterior and reaches the prior's bound; differential evolution alone left
+    walkers unmoved for 300-480 steps there.
 
-    This move keeps the floor's level at Nyquist, ``F = A + B`` with
-    ``A = a(omega0, gamma) e^{k_top}`` (displacement PSD driven by the force,
-    aliases included) and ``B = 2 T sigma_noise²``, and random-walks its split
-    ``l = ln(A / B)``: ``l' = l + step ε``, the top knot (or ``knot_columns``) shifted by
-    ``ln(rho'/rho)`` and ``ln sigma_noise`` by ``½ ln((1-rho')/(1-rho))``
-    (``rho = A/F``).  From the proposed point the same map gives back ``l``,
-    and the Jacobian from ``(top knot, ln sigma_noise)`` to ``(F, l)`` is
-    ``1/(2F)`` with ``F`` unchanged, so the proposal is symmetric: the
-    Hastings ratio is 0.
+    The sampler therefore works in ``z``: ``theta`` with ``ln sigma_noise``
+    replaced by the split ``l = ln(A / B)`` and ``k_top`` by the floor's level
+    ``ln F = ln(A + B)``, in which the L is a straight line along ``l`` at
+    fixed ``ln F``.  ``a`` depends only on coordinates the map leaves alone,
+    so the Jacobian of ``(k_top, ln sigma_noise) -> (ln F, l)`` is the
+    constant ``det [[rho, 2(1 - rho)], [1, -2]] = -2`` (``rho = A / F``): the
+    target density is the same function in ``z`` and no correction enters.
 
     Parameters
     ----------
     log_force_coefficient : callable
-        ``theta (W, D) -> ln a (W,)``; must not depend on the coordinates moved.
-    sigma_index : int
-        Column of ``ln sigma_noise``.
-    knot_columns : sequence of int
-        Columns shifted together (the top knots; the last one sets ``A``).
+        ``theta (W, D) -> ln a (W,)``; must not depend on the two coordinates mapped.
+    sigma_index, knot_index : int
+        Columns of ``ln sigma_noise`` and of the top knot.
     dt : float
         Sampling period (s).
-    step : float
-        Standard deviation of the random walk in ``l``.
     """
 
-    def __init__(self, log_force_coefficient, sigma_index: int, knot_columns, dt: float, step: float = 2.0):
+    def __init__(self, log_force_coefficient, sigma_index: int, knot_index: int, dt: float):
         self.log_force_coefficient = log_force_coefficient
         self.sigma_index = int(sigma_index)
-        self.knot_columns = np.asarray(knot_columns, dtype=int)
+        self.knot_index = int(knot_index)
         self.log_2dt = float(np.log(2.0 * dt))
-        self.step = float(step)
 
-    def split(self, coords) -> np.ndarray:
-        """``l = ln(A/B)`` per walker."""
-        log_a = self.log_force_coefficient(coords) + coords[:, self.knot_columns[-1]]
-        return log_a - (self.log_2dt + 2.0 * coords[:, self.sigma_index])
+    def to_sampling(self, theta) -> np.ndarray:
+        """``z`` from ``theta`` (..., D)."""
+        theta = np.asarray(theta, dtype=float)
+        flat = theta.reshape(-1, theta.shape[-1])
+        log_a = self.log_force_coefficient(flat) + flat[:, self.knot_index]
+        log_b = self.log_2dt + 2.0 * flat[:, self.sigma_index]
+        z = flat.copy()
+        z[:, self.sigma_index] = log_a - log_b
+        z[:, self.knot_index] = np.logaddexp(log_a, log_b)
+        return z.reshape(theta.shape)
 
-    def __call__(self, coords, random):
-        """emcee ``MHMove`` proposal: ``(proposed, 0)``."""
-        l_old = self.split(coords)
-        l_new = l_old + self.step * random.standard_normal(len(l_old))
-        # ln rho = -ln(1 + e^{-l}), ln(1 - rho) = -ln(1 + e^{l})
-        d_knots = np.logaddexp(0.0, -l_old) - np.logaddexp(0.0, -l_new)
-        d_log_sigma = 0.5 * (np.logaddexp(0.0, l_old) - np.logaddexp(0.0, l_new))
-        proposed = np.array(coords, dtype=float, copy=True)
-        proposed[:, self.knot_columns] += d_knots[:, None]
-        proposed[:, self.sigma_index] += d_log_sigma
-        return proposed, np.zeros(len(l_old))
+    def from_sampling(self, z) -> np.ndarray:
+        """``theta`` from ``z`` (..., D) (inverse of :meth:`to_sampling`)."""
+        z = np.asarray(z, dtype=float)
+        flat = z.reshape(-1, z.shape[-1])
+        split, log_f = flat[:, self.sigma_index], flat[:, self.knot_index]
+        theta = flat.copy()
+        # ln A = ln F + ln rho, ln rho = -ln(1 + e^{-l});  ln B = ln F + ln(1 - rho) = ln F - ln(1 + e^{l})
+        theta[:, self.knot_index] = log_f - np.logaddexp(0.0, -split) - self.log_force_coefficient(flat)
+        theta[:, self.sigma_index] = 0.5 * (log_f - np.logaddexp(0.0, split) - self.log_2dt)
+        return theta.reshape(z.shape)
+
+    def split_move(self, ndim: int, step: float = 2.0):
+        """A Gaussian random walk of the split alone (``emcee.moves.GaussianMove``), level kept."""
+        import emcee
+
+        cov = np.zeros(ndim)
+        cov[self.sigma_index] = step**2
+        return emcee.moves.GaussianMove(cov)
 
 
-#: Share of the steps given to :class:`NoiseFloorProposal` where the model offers one.
+class _InSamplingCoordinates:
+    """``log_prob`` evaluated at ``coords.from_sampling(z)`` (the Jacobian is constant)."""
+
+    def __init__(self, log_prob, coords):
+        self.log_prob, self.coords = log_prob, coords
+
+    def __call__(self, z):
+        return self.log_prob(self.coords.from_sampling(z))
+
+
+#: Share of the steps given to the split's random walk (:meth:`FloorCoordinates.split_move`) where the model has them.
 FLOOR_WEIGHT = 0.1
 
 
@@ -346,7 +364,7 @@ def _moves(proposal=None, weight: float = 0.0, floor=None):
     if proposal is not None and weight > 0:
         moves.insert(0, (emcee.moves.MHMove(proposal), weight))
     if floor is not None:
-        moves = [(m, w * (1.0 - FLOOR_WEIGHT)) for m, w in moves] + [(emcee.moves.MHMove(floor), FLOOR_WEIGHT)]
+        moves = [(m, w * (1.0 - FLOOR_WEIGHT)) for m, w in moves] + [(floor, FLOOR_WEIGHT)]
     return moves
 
 
@@ -380,7 +398,14 @@ def run_emcee(
     import emcee
 
     n_walkers, ndim = p0.shape
-    floor = log_prob.noise_floor_proposal() if hasattr(log_prob, "noise_floor_proposal") else None
+    # where the model has them, sample in coordinates that straighten the noise-floor ridge
+    coords = log_prob.floor_coordinates() if hasattr(log_prob, "floor_coordinates") else None
+    floor = None
+    if coords is not None:
+        log_prob = _InSamplingCoordinates(log_prob, coords)
+        p0 = coords.to_sampling(p0)
+        floor = coords.split_move(ndim)
+    to_theta = coords.from_sampling if coords is not None else np.asarray
     state = emcee.State(p0, random_state=np.random.RandomState(seed % (2**32)).get_state())
     # warm-up, discarded: walkers that start in a poorly identified corner (e.g. a high-frequency
     # force knot standing in for tracking noise) can stay stranded; re-seed them from the others
@@ -428,7 +453,7 @@ def run_emcee(
             if bar is not None:
                 bar.update(chunk)
             # estimate tau on the chain after its first quarter (start-up transient)
-            chain = sampler.get_chain(discard=n // 4)
+            chain = to_theta(sampler.get_chain(discard=n // 4))
             tau = _autocorr_time(chain)
             tmax = float(np.nanmax(tau)) if np.all(np.isfinite(tau)) else np.inf
             history.append((n, tmax))
@@ -439,7 +464,7 @@ def run_emcee(
             stable = tau_prev is not None and abs(tmax - tau_prev) <= settings.tau_rtol * tmax
             if n >= settings.min_steps and np.isfinite(tmax) and n >= settings.tau_multiple * tmax and stable:
                 burn = int(min(max(3 * tmax, n // 10), n // 2))
-                post = sampler.get_chain(discard=burn)
+                post = to_theta(sampler.get_chain(discard=burn))
                 moved = np.any(np.diff(post, axis=0) != 0, axis=2).mean(axis=0)
                 stuck, _ = find_stuck_walkers(sampler.get_log_prob(discard=burn), moved)
                 keep = np.setdiff1d(np.arange(n_walkers), stuck)
@@ -453,7 +478,7 @@ def run_emcee(
     finally:
         if bar is not None:
             bar.close()
-    chain = sampler.get_chain()
+    chain = to_theta(sampler.get_chain())
     lp = sampler.get_log_prob()
     tmax = float(np.nanmax(tau)) if np.all(np.isfinite(tau)) else n / 10.0
     tmin = float(np.nanmin(tau)) if np.all(np.isfinite(tau)) else 1.0
@@ -475,6 +500,7 @@ def run_emcee(
         n_reset=n_reset,
         independence_acceptance=accept,
         independence_weight=weight,
+        floor_coordinates=coords is not None,
     )
 
 
