@@ -1,6 +1,9 @@
 """``vida calibrate``: argument parser and runner."""
 from __future__ import annotations
 
+import os
+import sys
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -36,18 +39,27 @@ def run(args) -> int:
         raise KeyboardInterrupt
 
     signal.signal(signal.SIGTERM, _terminate)
-    s = run_calibration(
-        args.model,
-        args.sims,
-        args.out,
-        seed=args.seed,
-        duration=args.duration,
-        fps=args.fps,
-        jobs=args.jobs,
-        dask=args.dask,
-        progress=not args.no_progress,
-        command=args._argv,
-    )
+    try:
+        s = run_calibration(
+            args.model,
+            args.sims,
+            args.out,
+            seed=args.seed,
+            duration=args.duration,
+            fps=args.fps,
+            jobs=args.jobs,
+            dask=args.dask,
+            progress=not args.no_progress,
+            command=args._argv,
+        )
+    except KeyboardInterrupt:
+        # the finished simulations and the report are on disk. Exit at once: a worker stopped while
+        # it was sending a result leaves the pool's manager thread waiting on a half-written
+        # message, and the interpreter's exit would join that thread for ever
+        print("vida calibrate: interrupted", file=sys.stderr)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(130)
     worst = min(s["parameters"].items(), key=lambda kv: (kv[1]["uniformity_p"] if kv[1]["uniformity_p"] is not None else 1.0))
     print(
         f"{s['n_simulations']} simulations ({s['n_failed']} failed, {s['n_new']} new in {s['wall_time_s']:.0f} s); "

@@ -136,6 +136,11 @@ def _stop_pool(ex) -> None:
     for p in procs:  # stop simulations in flight at once (Ctrl-C); finished ones are on disk
         if p.is_alive():
             p.terminate()
+    for p in procs:  # and make sure they are gone before the caller goes on (or exits)
+        p.join(timeout=2.0)
+        if p.is_alive():
+            p.kill()
+            p.join(timeout=2.0)
 
 
 #: A simulation in flight when a worker process died this many times is recorded as failed.
