@@ -254,9 +254,11 @@ class OscillatorModel:
         w_n = np.pi / self.dt
 
         def log_a(theta):
-            o2, g2 = np.exp(2 * theta[:, 0]), np.exp(2 * theta[:, 1])
-            h2 = lambda w: 1.0 / ((o2 - w * w) ** 2 + g2 * w * w)  # noqa: E731
-            return np.log(2.0 * h2(w_n) + h2(3.0 * w_n))
+            # differential evolution proposes far-out points: non-finite values there give -inf
+            with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+                o2, g2 = np.exp(2 * theta[:, 0]), np.exp(2 * theta[:, 1])
+                h2 = lambda w: 1.0 / ((o2 - w * w) ** 2 + g2 * w * w)  # noqa: E731
+                return np.log(2.0 * h2(w_n) + h2(3.0 * w_n))
 
         return FloorCoordinates(log_a, 2, 3 + self.n_knots - 1, self.dt)
 

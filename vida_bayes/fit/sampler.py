@@ -311,7 +311,9 @@ class _InSamplingCoordinates:
         self.log_prob, self.coords = log_prob, coords
 
     def __call__(self, z):
-        return self.log_prob(self.coords.from_sampling(z))
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            theta = self.coords.from_sampling(z)
+        return self.log_prob(theta)
 
 
 #: Share of the steps given to the split's random walk (:meth:`FloorCoordinates.split_move`) where the model has them.
