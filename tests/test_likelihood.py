@@ -307,3 +307,13 @@ def test_bin_correlation_of_a_boat_matches_simulated_records():
         assert abs(m - e) < tol, (lo, hi, m, e)
     weights = bin_correlation_weights(corr)
     assert weights[f < 0.05].max() < 0.3 and weights[f > 2].min() > 0.85
+
+
+@pytest.mark.parametrize("n", [2, 11, 1800, 1801])
+@pytest.mark.parametrize("fraction", [0.0, 0.1, 0.33, 1.0])
+def test_tukey_window_equals_scipys(n, fraction):
+    from scipy.signal.windows import tukey
+
+    from vida_bayes.fit.likelihood import tukey_window
+
+    assert np.allclose(tukey_window(n, fraction), tukey(n, fraction), rtol=0, atol=1e-12)

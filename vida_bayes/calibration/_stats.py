@@ -2,7 +2,9 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy import stats
+
+# scipy.stats is imported inside the functions: it takes ~0.5 s, and every `vida` command
+# (through the parser) imports this module
 
 
 def uniformity_test(pit) -> dict:
@@ -18,6 +20,8 @@ def uniformity_test(pit) -> dict:
     -------
     dict with ``ks_p``, ``ks_stat``, ``chi2_p``, ``chi2_stat``, ``bins``, ``n``.
     """
+    from scipy import stats
+
     u = np.asarray(pit, float)
     n = len(u)
     if n == 0:
@@ -38,12 +42,16 @@ def uniformity_test(pit) -> dict:
 
 def acceptance_interval(n: int, p: float, prob: float = 0.99) -> tuple[float, float]:
     """Central binomial interval of the observed fraction when the true rate is ``p`` (n trials)."""
+    from scipy import stats
+
     a = (1 - prob) / 2
     return float(stats.binom.ppf(a, n, p) / n), float(stats.binom.ppf(1 - a, n, p) / n)
 
 
 def clopper_pearson(k: int, n: int, prob: float = 0.95) -> tuple[float, float]:
     """Exact (Clopper–Pearson) interval of a binomial rate from ``k`` successes in ``n``."""
+    from scipy import stats
+
     a = (1 - prob) / 2
     lo = 0.0 if k == 0 else float(stats.beta.ppf(a, k, n - k + 1))
     hi = 1.0 if k == n else float(stats.beta.ppf(1 - a, k + 1, n - k))

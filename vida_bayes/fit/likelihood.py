@@ -28,15 +28,33 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.fft import dct, rfft
-from scipy.signal.windows import tukey
 
 #: Fraction of the record tapered (split between both ends).
 TAPER_FRACTION = 0.1
 
 
+def tukey_window(n: int, fraction: float) -> np.ndarray:
+    """The Tukey (split-cosine) window of ``n`` points, cosine over ``fraction`` of it.
+
+    As ``scipy.signal.windows.tukey(n, fraction)`` (tested equal), written out so
+    that a fit does not import ``scipy.signal`` (~0.9 s).
+    """
+    if fraction <= 0 or n < 2:
+        return np.ones(n)
+    if fraction >= 1:
+        fraction = 1.0
+    x = np.arange(n) / (n - 1)
+    w = np.ones(n)
+    edge = fraction / 2
+    lo, hi = x < edge, x > 1 - edge
+    w[lo] = 0.5 * (1 + np.cos(np.pi * (2 * x[lo] / fraction - 1)))
+    w[hi] = 0.5 * (1 + np.cos(np.pi * (2 * x[hi] / fraction - 2 / fraction + 1)))
+    return w
+
+
 def taper(n: int, fraction: float = TAPER_FRACTION) -> np.ndarray:
     """The split-cosine taper, normalised so that ``mean(w²) = 1``."""
-    w = tukey(n, fraction) if fraction > 0 else np.ones(n)
+    w = tukey_window(n, fraction)
     return w / np.sqrt(np.mean(w**2))
 
 

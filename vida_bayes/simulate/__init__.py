@@ -19,7 +19,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import fft as spfft
-from scipy import signal as sps
 
 from .._errors import VidaInputError
 
@@ -82,6 +81,8 @@ def _discrete_oscillator(omega0: float, gamma: float, h: float):
     B = np.array([[0.0], [1.0]])
     C = np.array([[1.0, 0.0]])
     D = np.array([[0.0]])
+    from scipy import signal as sps  # here, not at import: scipy.signal takes ~0.9 s to import
+
     Ad, Bd, Cd, Dd, _ = sps.cont2discrete((A, B, C, D), h, method="foh")
     num, den = sps.ss2tf(Ad, Bd, Cd, Dd)
     return np.real(num[0]), np.real(den)
@@ -161,6 +162,8 @@ def simulate_oscillator(
     u_bl_fine = np.fft.irfft(U_bl, n=m_fft)[:m]
 
     num, den = _discrete_oscillator(omega0, gamma, h)
+    from scipy import signal as sps
+
     x_fine = sps.lfilter(num, den, u_fine)
     start = n_warm_frames * oversample
     x = x_fine[start::oversample][:n] + x_rest + force_mean / omega0**2

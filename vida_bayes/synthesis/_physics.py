@@ -10,7 +10,6 @@ start-up transient has decayed, and signals are interpolated periodically.
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal as sps
 
 from ..oscillator import C_SHAPE, beam_shape
 from ..simulate import _discrete_oscillator
@@ -77,6 +76,8 @@ def sdof_periodic(u, omega0: float, gamma: float, h: float, max_cycles: int = 60
     (at most ``max_cycles`` times), carrying the filter state across, and the
     last period is returned, shape of ``u``.
     """
+    from scipy import signal as sps  # here, not at import: scipy.signal takes ~0.9 s to import
+
     u = np.asarray(u, dtype=float)
     m = u.shape[-1]
     num, den = _discrete_oscillator(float(omega0), float(gamma), float(h))
