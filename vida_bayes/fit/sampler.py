@@ -316,8 +316,10 @@ class _InSamplingCoordinates:
         return self.log_prob(theta)
 
 
-#: Share of the steps given to the split's random walk (:meth:`FloorCoordinates.split_move`) where the model has them.
-FLOOR_WEIGHT = 0.1
+#: Share of the steps given to the split's random walk (:meth:`FloorCoordinates.split_move`) where the model has
+#: them. On the fit benchmark's record (7 seeds, under load) 0.2 gave a median 300 ESS/s, 0.1 about 180 (3 seeds)
+#: and 0.3 no better.
+FLOOR_WEIGHT = 0.2
 
 
 def expected_acceptance(proposal, log_prob, coords, log_probs, rng, per_walker: int = 4) -> float:
