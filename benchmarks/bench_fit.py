@@ -249,17 +249,22 @@ def accuracy(n_sims=50):
     out = {}
     for k in ("omega0", "gamma"):
         tru = [r[k] for r in rec]
+        # the record's information: RMS of the posterior sd (the 90 % width / 3.29), relative to the truth;
+        # a calibrated posterior's median cannot have an RMSE far below it
+        info = float(np.sqrt(np.mean([((r["q"][k][2] - r["q"][k][0]) / 3.29 / r[k]) ** 2 for r in rec])))
         out[k] = (rrmse([r["q"][k][1] for r in rec], tru), rrmse([r[f"paper_{k}"] for r in rec], tru),
-                  float(np.mean([r["q"][k][0] <= r[k] <= r["q"][k][2] for r in rec])))
+                  float(np.mean([r["q"][k][0] <= r[k] <= r["q"][k][2] for r in rec])), info)
     cov_z = float(np.mean([r["q"]["zeta"][0] <= r["zeta"] <= r["q"]["zeta"][2] for r in rec]))
     # Au (2014): c.o.v.(zeta) ~ sqrt(1 / (2 pi zeta N_c)) where damping is identifiable (gamma T >= 10)
     au = [(r["sd_zeta"] / r["zeta"]) / np.sqrt(1 / (2 * np.pi * r["zeta"] * r["cycles"])) for r in rec if r["gamma_T"] >= 10]
     text = (
         f"{n_sims} simulated red-force records (zeta log-uniform 0.01–0.1, f0 log-uniform 0.4–1.5 Hz, 60 s at 30 fps, "
         f"sigma_noise 0.05 px), fitted with the generic card's settings; total {time.perf_counter() - t_start:.0f} s.\n\n"
-        "| quantity | posterior median rel. RMSE | paper estimator rel. RMSE | ratio (paper / posterior) | 90 % interval coverage |\n|---|---|---|---|---|\n"
-        + "\n".join(f"| {k} | {a:.3f} | {b:.3f} | {b / a:.1f}× | {c:.2f} |" for k, (a, b, c) in out.items())
-        + f"\n| zeta | | | | {cov_z:.2f} |\n\n"
+        "| quantity | posterior median rel. RMSE | paper estimator rel. RMSE | ratio (paper / posterior) | 90 % interval coverage "
+        "| RMS posterior sd, relative (the records' information) | paper RMSE / RMS posterior sd (the largest ratio a calibrated posterior can reach) |\n"
+        "|---|---|---|---|---|---|---|\n"
+        + "\n".join(f"| {k} | {a:.3f} | {b:.3f} | {b / a:.1f}× | {c:.2f} | {i:.3f} | {b / i:.1f}× |" for k, (a, b, c, i) in out.items())
+        + f"\n| zeta | | | | {cov_z:.2f} | | |\n\n"
         f"Au's uncertainty law, on the {len(au)} records with gamma × duration ≥ 10: posterior c.o.v.(zeta) / (1/(2π ζ N_c))^½ "
         f"median {np.median(au):.2f}, range {np.min(au):.2f}–{np.max(au):.2f}." if au else "no record with gamma T >= 10"
     )

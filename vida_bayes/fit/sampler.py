@@ -12,7 +12,9 @@
   parameters, the mixture 5–15).  It runs in chunks until the integrated
   autocorrelation time is stable and the chain is ``tau_multiple`` times
   longer than it (and R-hat ≤ 1.01), up to a cap.  Burn-in and thinning come
-  from ``tau``.
+  from ``tau``.  Where the model offers :class:`FloorCoordinates` it samples
+  in them (a straight line where the noise floor's split is an L in ``theta``)
+  and returns the chain in ``theta``.
 * :func:`find_stuck_walkers` — walkers whose mean log-probability stays far
   below the others' or that hardly ever move are reported and left out.
 """
