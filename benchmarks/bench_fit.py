@@ -261,7 +261,7 @@ def accuracy(n_sims=50):
         f"{n_sims} simulated red-force records (zeta log-uniform 0.01–0.1, f0 log-uniform 0.4–1.5 Hz, 60 s at 30 fps, "
         f"sigma_noise 0.05 px), fitted with the generic card's settings; total {time.perf_counter() - t_start:.0f} s.\n\n"
         "| quantity | posterior median rel. RMSE | paper estimator rel. RMSE | ratio (paper / posterior) | 90 % interval coverage "
-        "| RMS posterior sd, relative (the records' information) | paper RMSE / RMS posterior sd (the largest ratio a calibrated posterior can reach) |\n"
+        "| RMS posterior sd, relative (the records' information) | paper RMSE / RMS posterior sd (about what a calibrated posterior's median reaches: its RMSE is about its sd) |\n"
         "|---|---|---|---|---|---|---|\n"
         + "\n".join(f"| {k} | {a:.3f} | {b:.3f} | {b / a:.1f}× | {c:.2f} | {i:.3f} | {b / i:.1f}× |" for k, (a, b, c, i) in out.items())
         + f"\n| zeta | | | | {cov_z:.2f} | | |\n\n"

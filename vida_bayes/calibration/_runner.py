@@ -143,6 +143,9 @@ def _stop_pool(ex) -> None:
             p.join(timeout=2.0)
 
 
+#: Longest the main thread waits for a simulation before it checks for a pending signal (s).
+WAIT_POLL_S = 0.5
+
 #: A simulation in flight when a worker process died this many times is recorded as failed.
 MAX_POOL_BREAKS = 2
 
@@ -174,7 +177,10 @@ def _iter_pool(tasks, jobs: int):
                 continue
             todo = set(futures)
             while todo:
-                done, todo = wait(todo, return_when=FIRST_COMPLETED)
+                # a timed wait: a signal (Ctrl-C, kill) can be delivered to one of the pool's threads,
+                # and the main thread handles it only when it runs again. Blocked until the next
+                # simulation finished, a stop could take a whole fit (measured: > 30 s under load)
+                done, todo = wait(todo, timeout=WAIT_POLL_S, return_when=FIRST_COMPLETED)
                 for fut in done:
                     task = futures[fut]
                     try:
