@@ -289,12 +289,20 @@ def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_pat
     cmd = [sys.executable, "-X", "faulthandler", "-c", "from vida_bayes.cli import main; raise SystemExit(main())", "calibrate",
            "--model", str(card_path), "--sims", "40", "--jobs", "2", "--seed", str(SEED),
            "--duration", str(DURATION), "--fps", str(FPS), "--no-progress", "--out", str(out)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    def interactive_signals():
+        # as a program started from a terminal: SIGINT handled, not blocked. A test worker can pass on
+        # an ignored or blocked SIGINT (seen: the run then ignored the signal and finished, exit 0)
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=interactive_signals)
     try:
         deadline = time.time() + 120
         while time.time() < deadline and len(list((out / "sims").glob("sim_*.json"))) < 2:
             time.sleep(0.2)
         assert proc.poll() is None, "the run ended before it could be interrupted"
+        with open(f"/proc/{proc.pid}/status") as fh:  # for the message below: ignored / blocked signals
+            masks = [line.strip() for line in fh if line.startswith(("SigIgn", "SigBlk", "SigCgt"))]
         proc.send_signal(getattr(signal, signame))
         t0 = time.time()
         try:
@@ -310,7 +318,7 @@ def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_pat
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130, err
+    assert proc.returncode == 130, (err, masks)
     assert "interrupted" in err and "Traceback" not in err
     assert stopped_in < 10
     kept = sorted((out / "sims").glob("sim_*.json"))
