@@ -1,8 +1,12 @@
 """Phenomena benchmarks (issue 4): coverage on simulated trees and boats, and a real wave record.
 
-    python benchmarks/bench_phenomena.py [--wind-sims 40] [--wave-sims 40] [--cdip]
+    python benchmarks/bench_phenomena.py [--wind-sims 40] [--wave-sims 40] [--from-prior] [--cdip]
 
-Writes reports/bench_phenomena_<part>.md (wind, wind_prior, waves, cdip).  Each simulation uses the card's own truth
+Writes reports/bench_phenomena_<part>.md (wind, wind_prior, waves, waves_prior, cdip).
+With ``--from-prior`` the scale the data cannot fix (wind: kappa; waves: the
+hull, and the sea state) is drawn from the card's priors, so 90 % intervals
+should cover 90 % of the time; without it the truth sits at the priors'
+medians and coverage above nominal is expected.  Each simulation uses the card's own truth
 ([simulate] and [phenomenon.simulate]) with a different seed, fitted as users
 fit (`vida fit`, same settings).
 """
@@ -54,12 +58,13 @@ def wind(n_sims: int, tmp: Path, from_prior: bool = False):
     return rows
 
 
-def waves(n_sims: int, tmp: Path):
+def waves(n_sims: int, tmp: Path, from_prior: bool = False):
     rows = []
     for i in range(n_sims):
         d = tmp / f"wave{i}"
         _run(["simulate", "--model", "sailboat_pitch", "--duration", "120", "--fps", "10", "--seed", str(2000 + i),
-              "--out", str(d / "sim")])
+              "--out", str(d / "sim")] + (["--from-prior"] if from_prior else []))
+        truth = json.loads((d / "sim" / "truth.json").read_text())["parameters"]
         _run(["fit", str(d / "sim" / "tracks.csv"), "--model", "sailboat_pitch", "--seed", str(i), "--no-progress",
               "--out", str(d / "fit")])
         s = json.loads((d / "fit" / "summary.json").read_text())
@@ -69,10 +74,17 @@ def waves(n_sims: int, tmp: Path):
         f = np.fft.rfftfreq(len(eta), 0.1)
         E[(f < lo_f) | (f > hi_f)] = 0
         hs_vis = 4 * np.fft.irfft(E, n=len(eta)).std()
-        q = s["parameters"]["wave_height_significant"]
-        qh = s["parameters"]["jonswap_hs"]
-        rows.append({"covered_visible": q["q05"] <= hs_vis <= q["q95"], "covered_jonswap_hs": qh["q05"] <= 1.0 <= qh["q95"],
-                     "omega0_covered": s["parameters"]["omega0"]["q05"] <= 2.0944 <= s["parameters"]["omega0"]["q95"]})
+        p = s["parameters"]
+
+        def inside(name, value):
+            return bool(p[name]["q05"] <= value <= p[name]["q95"])
+
+        rows.append({"covered_visible": inside("wave_height_significant", hs_vis),
+                     "covered_jonswap_hs": inside("jonswap_hs", truth["jonswap_hs"]),
+                     "covered_jonswap_tp": inside("jonswap_tp", truth["jonswap_tp"]),
+                     "covered_period_peak": inside("wave_period_peak", truth["wave_period_peak"]),
+                     "omega0_covered": inside("omega0", truth["omega0"]),
+                     "rel_width": (p["wave_height_significant"]["q95"] - p["wave_height_significant"]["q05"]) / hs_vis})
         print(f"wave {i + 1}/{n_sims}", rows[-1], file=sys.stderr)
     return rows
 
@@ -245,15 +257,25 @@ def main():
             "rest position given): ",
             f"90 % interval of the mean wind speed covers the truth in {cov:.2f} of the simulations "
             f"(binomial sd {np.sqrt(0.09 / n_wind):.2f}); median relative width {np.median([r['rel_width'] for r in w]):.2f}; "
-            f"true V(t) inside the 90 % band at {np.median([r['inside_band'] for r in w]):.2f} of time samples (median over simulations, "
+            f"true V(t) inside the 90 % band at {np.mean([r['inside_band'] for r in w]):.2f} of all time samples "
+            f"(per simulation: median {np.median([r['inside_band'] for r in w]):.2f}, "
             f"range {min(r['inside_band'] for r in w):.2f}–{max(r['inside_band'] for r in w):.2f})."])
     if n_wave:
-        v = waves(n_wave, tmp)
-        write("waves", [
-            f"**Waves** ({n_wave} simulated boats, sailboat_pitch card, JONSWAP H_s = 1 m, T_p = 6 s, 120 s at 10 fps): "
-            f"90 % interval of H_s (over the hull's visible band) covers the band-limited truth in "
-            f"{np.mean([r['covered_visible'] for r in v]):.2f}; the JONSWAP H_s parameter covers 1 m in "
-            f"{np.mean([r['covered_jonswap_hs'] for r in v]):.2f}; omega0 covered in {np.mean([r['omega0_covered'] for r in v]):.2f} "
+        from_prior = "--from-prior" in args
+        v = waves(n_wave, tmp, from_prior)
+        design = ("the hull and the sea state (H_s, T_p) drawn from the card's priors for each simulation" if from_prior
+                  else "JONSWAP H_s = 1 m, T_p = 6 s and the hull at its priors' medians, so coverage above nominal is "
+                       "expected")
+
+        def frac(key):
+            return f"{np.mean([r[key] for r in v]):.2f}"
+
+        write("waves_prior" if from_prior else "waves", [
+            f"**Waves** ({n_wave} simulated boats, sailboat_pitch card, {design}, 120 s at 10 fps, seeds 2000+i): "
+            f"90 % interval of H_s (over the hull's visible band) covers the band-limited truth in {frac('covered_visible')} "
+            f"(median relative width {np.median([r['rel_width'] for r in v]):.2f}); the JONSWAP H_s parameter covers its "
+            f"truth in {frac('covered_jonswap_hs')}, T_p in {frac('covered_jonswap_tp')}; the record's peak period "
+            f"(over the true hull's visible band) in {frac('covered_period_peak')}; omega0 in {frac('omega0_covered')} "
             f"(binomial sd {np.sqrt(0.09 / n_wave):.2f})."])
     if "--cdip" in args and (DATA / "cdip067_waves.nc").is_file():
         c = cdip(tmp)

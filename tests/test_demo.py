@@ -80,19 +80,21 @@ def test_truth_table_and_format():
     t = np.arange(n) * dt
     eta = 0.3 * _peaked(t, 20 / (n * dt), 1 / (n * dt))
     boat = SimpleNamespace(params={"f0": 0.333, "zeta": 0.12, "wave_height_significant": 0.85,
-                                   "wave_period_peak": 6.0}, extra={"eta": eta})
+                                   "wave_period_peak": 6.0, "jonswap_tp": 6.2}, extra={"eta": eta})
     ts = _summary({"f0": (0.98, 1.0, 1.02), "zeta": (0.03, 0.05, 0.1), "wind_mean_speed": (2, 5, 9)})
     bs = _summary({"f0": (0.34, 0.36, 0.38), "zeta": (0.08, 0.12, 0.18),
-                   "wave_height_significant": (1.2, 1.6, 2.0), "wave_period_peak": (5.5, 6.0, 6.5)},
+                   "wave_height_significant": (1.2, 1.6, 2.0), "wave_period_peak": (5.5, 6.0, 6.5),
+                   "jonswap_tp": (6.3, 6.8, 7.5)},
                   band=[0.117, 0.483])
     rows = truth_table(tree, ts, boat, bs, dt)
     assert [r["name"] for r in rows] == ["f0", "zeta", "wind_mean_speed", "f0", "zeta",
-                                         "wave_height_significant", "wave_period_peak"]
+                                         "wave_height_significant", "wave_period_peak", "jonswap_tp"]
     hs = [r for r in rows if r["name"] == "wave_height_significant"][0]
     # (the band starts just above the peak's lowest, 1 %-amplitude bin)
     assert hs["truth"] == pytest.approx(4 * 0.3 * np.sqrt(np.sum(AMP**2) / 2), rel=1e-3)
-    assert rows[-1]["truth"] == pytest.approx(6.0)
-    assert [covered(r) for r in rows] == [True, True, True, False, True, True, True]
+    assert rows[-2]["truth"] == pytest.approx(6.0)  # the record's own peak, not the card's number
+    assert rows[-1]["truth"] == pytest.approx(6.2)
+    assert [covered(r) for r in rows] == [True, True, True, False, True, True, True, False]
     text = format_table(rows)
     lines = text.splitlines()
     assert "in 90%" in lines[0]

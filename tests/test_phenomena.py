@@ -10,7 +10,7 @@ from vida_bayes._errors import VidaInputError
 from vida_bayes.cards import card_from_dict, load_card
 from vida_bayes.cli import main
 from vida_bayes.oscillator import C_SHAPE
-from vida_bayes.phenomena.waves import hull_transfer
+from vida_bayes.phenomena.waves import hull_transfer, jonswap_psd, smooth_peak_period
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -41,6 +41,26 @@ def _fit(tmp_path, capsys, card, extra=(), duration="60", seed="1", fps="30"):
     out, err = capsys.readouterr()
     assert code == 0, err
     return truth, json.loads((fit / "summary.json").read_text()), sim, fit
+
+
+def test_smooth_peak_period_lies_between_bins():
+    """The parabola places the peak between the record's bins; the argmax cannot."""
+    df = 1 / 120.0
+    freq = np.arange(1, 600) * df
+    periods = np.linspace(5.8, 6.2, 9)  # the peak moves through two bins (0.1667 Hz +- 0.0056)
+    got = np.array([smooth_peak_period(jonswap_psd(1.0, tp)(freq), freq) for tp in periods])
+    argmax = np.array([1 / freq[np.argmax(jonswap_psd(1.0, tp)(freq))] for tp in periods])
+    assert np.all(np.diff(got) > 0)  # continuous and monotone in the true period
+    # the error no longer jumps with the bins: a steady offset (the 5-bin mean of JONSWAP's skewed peak
+    # leans to high frequency, 1.5 %) with a small ripple, where the argmax's error swings by a bin
+    err, err_argmax = got - periods, argmax - periods
+    assert np.ptp(err) < 0.1 * np.ptp(err_argmax)
+    assert np.all(np.abs(err) < 0.02 * periods)
+    # a batch of spectra gives the same as one at a time; a peak at the edge keeps its bin
+    batch = np.stack([jonswap_psd(1.0, tp)(freq) for tp in periods])
+    assert np.allclose(smooth_peak_period(batch, freq), got)
+    falling = np.exp(-freq)
+    assert smooth_peak_period(falling, freq) == pytest.approx(1 / freq[0])
 
 
 def test_wind_recovery_and_reference_wind_narrows(tmp_path, capsys):
@@ -86,11 +106,16 @@ def test_wave_recovery(tmp_path, capsys):
     hs_visible = 4 * np.fft.irfft(E, n=len(eta)).std()
     q = s["parameters"]["wave_height_significant"]
     assert q["q05"] <= hs_visible <= q["q95"], (q, hs_visible)
-    assert s["parameters"]["wave_period_peak"]["q50"] == pytest.approx(tp["wave_period_peak"], rel=0.15)
+    # the record's peak period lies between its frequency bins (0.0083 Hz apart, 0.3 s at 6 s): the interval is
+    # narrow where the hull sees the peak, but not one bin repeated
+    q = s["parameters"]["wave_period_peak"]
+    assert q["q05"] <= tp["wave_period_peak"] <= q["q95"], (q, tp["wave_period_peak"])
+    assert q["q05"] < q["q95"]
     # the JONSWAP card's own sea-state parameters cover the simulated sea (H_s = 1 m, T_p = 6 s)
-    for name, value in (("jonswap_hs", 1.0), ("jonswap_tp", 6.0)):
+    assert (tp["jonswap_hs"], tp["jonswap_tp"]) == (1.0, 6.0)
+    for name in ("jonswap_hs", "jonswap_tp"):
         q = s["parameters"][name]
-        assert q["q05"] <= value <= q["q95"], (name, q)
+        assert q["q05"] <= tp[name] <= q["q95"], (name, q)
 
 
 def test_phenomenon_bad_inputs(tmp_path, capsys):

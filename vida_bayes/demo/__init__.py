@@ -73,20 +73,22 @@ def truth_table(tree_rec, tree_summary, boat_rec, boat_summary, boat_dt) -> list
     tp_real = realised_peak_period(boat_rec.extra["eta"], boat_dt, band)
     add("boat", "wave_period_peak", tp_real, boat_summary,
         f"truth: the peak period of this record's true elevation over the visible band, picked like the fit "
-        f"picks it (5-bin smoothed periodogram, bin width {1 / (len(boat_rec.extra['eta']) * boat_dt):.3g} Hz); "
-        f"the JONSWAP spectrum it was drawn from peaks at {boat_rec.params['wave_period_peak']:.3g} s")
+        f"picks it (the smooth peak of the 5-bin running mean, bin width {1 / (len(boat_rec.extra['eta']) * boat_dt):.3g} Hz)")
+    if "jonswap_tp" in boat_summary["parameters"] and "jonswap_tp" in boat_rec.params:
+        add("boat", "jonswap_tp", boat_rec.params["jonswap_tp"], boat_summary,
+            "the sea state's peak period: the JONSWAP spectrum the record was drawn from")
     return rows
 
 
 def realised_peak_period(eta, dt, band_hz) -> float:
-    """Peak period (s) of ``eta``'s periodogram over ``band_hz``, smoothed over 5 bins (as the waves card does)."""
+    """Peak period (s) of ``eta``'s periodogram over ``band_hz``, picked as the waves card picks it."""
+    from ..phenomena.waves import smooth_peak_period
+
     eta = np.asarray(eta, dtype=float)
     E = np.fft.rfft(eta - eta.mean())
     f = np.fft.rfftfreq(eta.size, dt)
     E[(f < band_hz[0]) | (f > band_hz[1])] = 0
-    spec = np.abs(E[1:]) ** 2
-    smooth = np.convolve(spec, np.ones(5) / 5, mode="same")
-    return float(1.0 / f[1:][np.argmax(smooth)])
+    return float(smooth_peak_period(np.abs(E[1:]) ** 2, f[1:]))
 
 
 def covered(row) -> bool:

@@ -24,7 +24,8 @@ drifts towards the wave peak), which the paper's assumption excludes.
 ``l`` and ``d`` (which shape ``T``) are sampled by emcee; ``H`` and ``c_a``
 only scale it and are drawn from their priors afterwards, rescaling each
 elevation draw.  Summaries: significant wave height ``H_s = 4 std(eta)``,
-peak period and deep-water wavelength ``g T_p² / 2 pi`` — all over the band
+peak period (:func:`smooth_peak_period` of the elevation's periodogram) and
+deep-water wavelength ``g T_p² / 2 pi`` — all over the band
 the hull sees (``|T| >= 10 %`` of its maximum, recorded as
 ``visible_band_hz``): a small hull cannot see long swell, and the elevation
 it cannot see is only its prior.
@@ -68,6 +69,46 @@ def jonswap_psd(hs: float, tp: float, gamma: float = 3.3):
         return out
 
     return psd
+
+
+def smooth_peak_period(spec, freq):
+    """Peak period (s) of a spectrum: its 5-bin running mean's maximum, refined by a parabola.
+
+    The parabola through the largest bin and its two neighbours places the
+    peak between bins (SWAN's and WAVEWATCH III's "smooth" peak period), so
+    the period is continuous rather than one of the record's ``1/(N dt)``
+    frequency bins.
+
+    Parameters
+    ----------
+    spec : ndarray, shape (..., F)
+        One-sided PSD (any units) at ``freq``, evenly spaced, ``freq > 0``.
+    freq : ndarray, shape (F,)
+        Frequencies (Hz).
+
+    Returns
+    -------
+    ndarray, shape (...)
+        ``1 / f_peak`` in s.
+    """
+    spec = np.asarray(spec, dtype=float)
+    freq = np.asarray(freq, dtype=float)
+    # running mean over the bins that exist (an end bin averages 3), so a spectrum falling from
+    # the first bin peaks there
+    width = [(0, 0)] * (spec.ndim - 1) + [(2, 2)]
+    pad = np.pad(spec, width)
+    count = np.pad(np.ones(spec.shape[-1]), 2)
+    m = spec.shape[-1]
+    smooth = sum(pad[..., i : i + m] for i in range(5)) / sum(count[i : i + m] for i in range(5))
+    j = np.argmax(smooth, axis=-1)
+    inner = np.clip(j, 1, len(freq) - 2)
+    take = lambda k: np.take_along_axis(smooth, k[..., None], axis=-1)[..., 0]  # noqa: E731
+    left, mid, right = take(inner - 1), take(inner), take(inner + 1)
+    curve = left - 2 * mid + right
+    with np.errstate(divide="ignore", invalid="ignore"):
+        shift = np.where((curve < 0) & (j == inner), 0.5 * (left - right) / curve, 0.0)
+    df = freq[1] - freq[0]
+    return 1.0 / (freq[j] + np.clip(shift, -0.5, 0.5) * df)
 
 
 def hull_transfer(omega, length_along, draft, height, added=1.0):
@@ -197,11 +238,7 @@ class WavePhenomenon(Phenomenon):
         hs = 4 * eta.std(axis=1)
         freq = np.fft.rfftfreq(n, dt)
         spec = np.abs(E_vis) ** 2 * 2 * dt / n
-        # smooth over 5 bins before picking the peak
-        kernel = np.ones(5) / 5
-        smooth = np.apply_along_axis(lambda s: np.convolve(s, kernel, mode="same"), 1, spec[:, 1:])
-        fp = freq[1:][np.argmax(smooth, axis=1)]
-        tp = 1.0 / fp
+        tp = smooth_peak_period(spec[:, 1:], freq[1:])
         band = model.spectrum.freq[visible.any(axis=0)]
         self.visible_band_hz = [float(band.min()), float(band.max())] if band.size else [0.0, 0.0]
         data = {
@@ -221,20 +258,38 @@ class WavePhenomenon(Phenomenon):
         return data, coords, scalars, units
 
     def simulate(self, card, duration, fps, rng, from_prior=False, eta_record=None):
-        """A boat under a known wave record (JONSWAP, or a given ``(t, eta)``); truth saved."""
+        """A boat under a known wave record (JONSWAP, or a given ``(t, eta)``); truth saved.
+
+        With ``from_prior`` the hull (its length along the waves, draft,
+        height and added inertia) and, for the JONSWAP card, the sea state
+        ``H_s``, ``T_p`` are drawn from the card's priors instead of taken at
+        the priors' medians and ``[phenomenon.simulate]``: a design where the
+        90 % intervals should cover 90 % of the time.
+
+        The truth uses the summary's names: ``hull_along``, ``draft``,
+        ``jonswap_hs`` and ``jonswap_tp`` (the sea state), ``wave_height_significant``
+        (``4 std`` of the whole record) and ``wave_period_peak``
+        (:func:`smooth_peak_period` of the record over the band the true hull sees).
+        """
         from ..simulate import simulate_oscillator
         from ..simulate._card import truth_from_card
 
         args = truth_from_card(card)
-        la, d = self.median(self.along), self.median("draft")
-        h, a = self.median("hull_height"), self.median("added_inertia")
+        draw = (lambda key: float(np.exp(self.priors[key].sample(rng)))) if from_prior else self.median
+        la, d, h, a = (draw(k) for k in (self.along, "draft", "hull_height", "added_inertia"))
+        sea = {}
         if eta_record is None:
             for key in ("hs", "tp"):
                 if key not in self.sim:
                     raise VidaInputError(f"card '{card.name}' needs phenomenon.simulate.{key} to simulate waves")
-            psd = jonswap_psd(float(self.sim["hs"]), float(self.sim["tp"]), float(self.sim.get("gamma", 3.3)))
+            hs, tp = float(self.sim["hs"]), float(self.sim["tp"])
+            gamma = float(self.sim.get("gamma", 3.3))
             if self.spectrum == "jonswap":
-                psd = jonswap_psd(float(self.sim["hs"]), float(self.sim["tp"]), self.peak_enhancement)
+                gamma = self.peak_enhancement
+                if from_prior:
+                    hs, tp = (float(np.exp(p.sample(rng))) for p in self.spectrum_priors)
+            psd = jonswap_psd(hs, tp, gamma)
+            sea = {"jonswap_hs": hs, "jonswap_tp": tp}
 
         def generator(m, hstep, rng):
             f = np.fft.rfftfreq(m, d=hstep)
@@ -254,7 +309,14 @@ class WavePhenomenon(Phenomenon):
             x_rest=args["x_rest"], oversample=args["oversample"], rng=rng, force_generator=generator,
         )
         eta = rec.extra["eta"]
-        rec.params.update({"wave_height_significant": float(4 * eta.std())})
-        if eta_record is None:
-            rec.params["wave_period_peak"] = float(self.sim["tp"])
+        # the record's peak over the band the true hull sees, as the fit states it
+        freq = np.fft.rfftfreq(eta.size, 1.0 / fps)[1:]
+        absT = np.abs(hull_transfer(2 * np.pi * freq, la, d, h, a))
+        spec = np.abs(np.fft.rfft(eta - eta.mean())[1:]) ** 2
+        spec[absT < VISIBLE_FRACTION * absT.max()] = 0
+        rec.params.update({
+            self.along: la, "hull_along": la, "draft": d, "hull_height": h, "added_inertia": a, **sea,
+            "wave_height_significant": float(4 * eta.std()),
+            "wave_period_peak": float(smooth_peak_period(spec, freq)),
+        })
         return rec
