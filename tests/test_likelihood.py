@@ -309,6 +309,97 @@ def test_bin_correlation_of_a_boat_matches_simulated_records():
     assert weights[f < 0.05].max() < 0.3 and weights[f > 2].min() > 0.85
 
 
+def test_weighted_score_variability_is_j_not_h():
+    """The Godambe ingredients on sailboat_pitch simulation 21: over 200 time-domain records at the truth,
+    the weighted Whittle score's variance matches ``J = G'W R W G`` (measured 0.95-1.05 of it along the
+    resonance, the hull and the sea state), while ``H = G'W G``, what the weighted likelihood's curvature
+    claims, overstates it by 1.4-2.3 there: the reason for the curvature adjustment."""
+    import copy
+
+    from vida_bayes.calibration._sim import simulation_seeds
+    from vida_bayes.cards import load_card
+    from vida_bayes.fit.likelihood import bin_correlation_weights
+    from vida_bayes.fit.run import RestSpec
+    from vida_bayes.simulate._card import truth_from_prior
+
+    card = load_card("sailboat_pitch")
+    sim_rng, _, _ = simulation_seeds(2025, 21)
+    kwargs, theta = truth_from_prior(card, 180.0, 10.0, sim_rng)
+    P = np.array([tapered_power(simulate_oscillator(duration=180.0, fps=10.0, rng=np.random.default_rng(5000 + k),
+                                                    **kwargs).y) for k in range(200)])
+    y = simulate_oscillator(duration=180.0, fps=10.0, rng=np.random.default_rng(1), **kwargs).y
+    model = OscillatorModel(y, 0.1, card, phenomenon=copy.copy(card.phenomenon).bind(y, 0.1, RestSpec(), {}))
+    corr = model.bin_correlation(theta)
+    w = bin_correlation_weights(corr)
+    G = model.log_expected_jacobian(theta)
+    lam = model._debiased_expected(theta[None])[0]
+    scores = ((P / lam - 1) * w) @ G
+    mc = np.diag(np.cov(scores.T))
+    H = np.diag(G.T @ (w[:, None] * G))
+    J = np.diag((w[:, None] * G).T @ corr @ (w[:, None] * G))
+    for name in ("log_omega0", "log_hull_along", "log_draft", "log_hs", "log_tp"):
+        j = model.names.index(name)
+        assert 0.8 < mc[j] / J[j] < 1.25, (name, mc[j] / J[j])  # 200 records: the ratio's sd is 0.1
+    for name in ("log_omega0", "log_hull_along", "log_tp"):
+        j = model.names.index(name)
+        assert mc[j] / H[j] < 0.8, (name, mc[j] / H[j])
+
+
+def test_curvature_adjustment_gives_the_godambe_information():
+    from vida_bayes.fit.likelihood import curvature_adjustment
+
+    rng = np.random.default_rng(1)
+    m, d = 300, 5
+    G = rng.standard_normal((m, d))
+    G[:, 4] = 0.0  # a coordinate the record says nothing about
+    lag = np.abs(np.subtract.outer(np.arange(m), np.arange(m)))
+    R = np.where(lag == 0, 1.0, 0.4 * np.exp(-lag / 4.0))
+    w = 1.0 / R.sum(axis=1)
+    C, ratios = curvature_adjustment(G, w, R, max_ratio=100.0)
+    H = G.T @ (w[:, None] * G)
+    J = (w[:, None] * G).T @ R @ (w[:, None] * G)
+    informed = slice(0, 4)
+    godambe = H[informed, informed] @ np.linalg.solve(J[informed, informed], H[informed, informed])
+    assert np.allclose((C.T @ H @ C)[informed, informed], godambe, rtol=1e-8)
+    assert np.allclose(C[4], np.eye(d)[4]) and np.allclose(C[:, 4], np.eye(d)[:, 4])
+    # g changing sign from bin to bin inside correlated blocks: the weights left every direction too wide
+    assert len(ratios) == 4 and np.all(ratios > 1)
+    # independent bins: nothing to adjust
+    C0, r0 = curvature_adjustment(G, None, np.eye(m))
+    assert np.allclose(C0, np.eye(d)) and np.allclose(r0, 1.0)
+    # the ratios are clipped at CURVATURE_MAX_RATIO (a factor 2 on the sd)
+    C2, r2 = curvature_adjustment(G, None, np.eye(m) * 0.01, max_ratio=4.0)
+    assert np.allclose(r2, 100.0) and np.allclose((C2.T @ (G.T @ G) @ C2)[informed, informed], 4 * (G.T @ G)[informed, informed])
+
+
+def test_model_reads_the_whittle_terms_through_the_adjustment(generic_card):
+    import dataclasses
+
+    from vida_bayes.fit.likelihood import bin_correlation_weights
+
+    card = dataclasses.replace(generic_card, likelihood="debiased_whittle")
+    r = simulate_oscillator(5.0, 0.4, red_psd(2000.0, 0.3, 5 / 3), 20, FPS, 0.05, rng=3)
+    model = OscillatorModel(r.y, 1 / FPS, card)
+    theta = model.pack(5.0, 0.4, 0.05, np.log(red_psd(2000.0, 0.3, 5 / 3)(model.knots_hz)))
+    model.use_bin_weights(theta)
+    assert np.all(bin_correlation_weights(model._bin_corr) == model.debiased.bin_weights)
+    rng = np.random.default_rng(2)
+    others = theta + 0.01 * rng.standard_normal((4, len(theta)))
+    before = model.log_likelihood(others)
+    model.use_curvature_adjustment(theta)
+    center, C = model.curvature
+    assert not np.allclose(C, np.eye(len(theta)))
+    model.curvature = None
+    at_center = model.log_likelihood(theta[None])
+    model.curvature = (center, C)
+    assert np.allclose(model.log_likelihood(theta[None]), at_center)  # the mode's value is kept
+    model.curvature = None
+    expect = model.log_likelihood(theta + (others - theta) @ C.T)
+    model.curvature = (center, C)
+    assert np.allclose(model.log_likelihood(others), expect, rtol=0, atol=1e-9)
+    assert np.max(np.abs(before - expect)) > 1e-3
+
+
 @pytest.mark.parametrize("n", [2, 11, 1800, 1801])
 @pytest.mark.parametrize("fraction", [0.0, 0.1, 0.33, 1.0])
 def test_tukey_window_equals_scipys(n, fraction):

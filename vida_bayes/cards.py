@@ -25,6 +25,9 @@ LIKELIHOODS = ("tapered_whittle", "debiased_whittle", "auto")
 #: ``correlation``: each bin's Whittle term weighted by the inverse row sum of the bins' correlation at
 #: the mode (:func:`vida_bayes.fit.likelihood.bin_correlation_weights`); implies the debiased likelihood.
 BIN_WEIGHTS = ("none", "correlation")
+#: ``godambe``: the Whittle terms get the curvature of their estimator's sampling spread (see
+#: :func:`vida_bayes.fit.likelihood.curvature_adjustment`)
+CURVATURES = ("none", "godambe")
 _TOP_KEYS = {"card", "prior", "force_spectrum", "rest", "sampler", "simulate", "phenomenon", "likelihood"}
 _CARD_KEYS = {"name", "description", "signal", "signal_units"}
 _PRIOR_KEYS = {"omega0", "zeta", "gamma", "sigma_noise"}
@@ -110,6 +113,7 @@ class Card:
     band_hz: list | None = None
     likelihood: str = "tapered_whittle"
     bin_weights: str = "none"
+    curvature_adjustment: str = "none"
 
     def lowest_frequency_hz(self) -> float:
         """Lowest natural frequency the prior allows (Hz)."""
@@ -226,13 +230,16 @@ def card_from_dict(raw: dict, path: Path | None = None) -> Card:
             raise VidaInputError(f"force_spectrum.band_hz: expected [LOW, HIGH] in Hz with 0 < LOW < HIGH, got {band_hz!r}")
 
     lik = raw.get("likelihood", {})
-    _check_keys(lik, {"kind", "bin_weights"}, "likelihood")
+    _check_keys(lik, {"kind", "bin_weights", "curvature_adjustment"}, "likelihood")
     likelihood = lik.get("kind", "tapered_whittle")
     if likelihood not in LIKELIHOODS:
         raise VidaInputError(f"likelihood.kind: one of {', '.join(LIKELIHOODS)}, got {likelihood!r}")
     bin_weights = lik.get("bin_weights", "none")
     if bin_weights not in BIN_WEIGHTS:
         raise VidaInputError(f"likelihood.bin_weights: one of {', '.join(BIN_WEIGHTS)}, got {bin_weights!r}")
+    curvature = lik.get("curvature_adjustment", "none")
+    if curvature not in CURVATURES:
+        raise VidaInputError(f"likelihood.curvature_adjustment: one of {', '.join(CURVATURES)}, got {curvature!r}")
 
     rest = raw.get("rest", {})
     _check_keys(rest, _REST_KEYS, "rest")
@@ -295,4 +302,5 @@ def card_from_dict(raw: dict, path: Path | None = None) -> Card:
         band_hz=band_hz,
         likelihood=likelihood,
         bin_weights=bin_weights,
+        curvature_adjustment=curvature,
     )

@@ -544,3 +544,73 @@ def bin_correlation_weights(corr) -> np.ndarray:
     correction of equicorrelated observations.
     """
     return 1.0 / np.asarray(corr).sum(axis=1)
+
+
+#: Informed directions of the Whittle sensitivity: eigenvalues above this fraction of the largest.
+CURVATURE_REL_TOL = 1e-6
+#: Largest change of information the curvature adjustment may make in one direction (a factor on
+#: the precision, so the posterior sd changes by at most its square root, 2).
+CURVATURE_MAX_RATIO = 4.0
+
+
+def curvature_adjustment(jacobian, weights, corr, rel_tol: float = CURVATURE_REL_TOL,
+                         max_ratio: float = CURVATURE_MAX_RATIO):
+    """The linear map that gives a composite Whittle likelihood its Godambe curvature.
+
+    The (weighted) Whittle log-likelihood ``l(theta) = - sum_k w_k [log lambda_k + I_k / lambda_k]``
+    treats the bins as independent.  Its score ``sum_k w_k (I_k/lambda_k - 1) g_k``
+    (``g_k = d log lambda_k / d theta``) has sensitivity ``H = G' W G`` but,
+    when the periodogram's bins are correlated (``corr``), variability
+    ``J = G' W R W G``; the estimator's variance is ``H^-1 J H^-1``, not ``H^-1``.
+    Per-bin weights (:func:`bin_correlation_weights`) make ``J = H`` only
+    where ``g`` is flat over a block of correlated bins: a peak's position
+    (``g`` changes sign across it) stays too wide.  Following Ribatet,
+    Cooley & Davison (2012), the adjusted likelihood
+    ``l(theta_hat + C (theta - theta_hat))`` has curvature ``C' H C = H J^-1 H``
+    (the Godambe information), so its posterior has the estimator's spread.
+
+    Parameters
+    ----------
+    jacobian : ndarray, shape (M, D)
+        ``g_k``: derivative of each bin's ``log lambda`` with respect to each coordinate.
+    weights : ndarray, shape (M,) or None
+        The Whittle terms' weights (``None``: all 1).
+    corr : ndarray, shape (M, M)
+        Correlation of the periodogram's bins (:func:`bin_correlation`).
+    rel_tol : float
+        Directions with ``H``'s eigenvalue below ``rel_tol`` times its largest
+        carry no information from the record and are left alone (``C`` is the
+        identity there).
+    max_ratio : float
+        The information ratios (eigenvalues of ``H^1/2 J^-1 H^1/2``) are
+        clipped to ``[1/max_ratio, max_ratio]``.
+
+    Returns
+    -------
+    C : ndarray, shape (D, D)
+    ratios : ndarray
+        The information ratios before clipping, one per informed direction
+        (1: the likelihood was right there; above 1: it was too wide).
+    """
+    G = np.asarray(jacobian, dtype=float)
+    w = np.ones(G.shape[0]) if weights is None else np.asarray(weights, dtype=float)
+    WG = w[:, None] * G
+    H = G.T @ WG
+    J = WG.T @ (np.asarray(corr, dtype=float) @ WG)
+    h, U = np.linalg.eigh(0.5 * (H + H.T))
+    keep = h > rel_tol * max(h.max(), 0.0)
+    D = G.shape[1]
+    if not np.any(keep):
+        return np.eye(D), np.ones(0)
+    U, h = U[:, keep], h[keep]
+    root = np.sqrt(h)
+    Jr = U.T @ J @ U
+    # H^1/2 J^-1 H^1/2 in the informed subspace, symmetric
+    M = root[:, None] * np.linalg.solve(0.5 * (Jr + Jr.T), np.diag(root))
+    mu, V = np.linalg.eigh(0.5 * (M + M.T))
+    clipped = np.clip(mu, 1.0 / max_ratio, max_ratio)
+    # C_r = H^-1/2 V sqrt(mu) V' H^1/2: C_r' H C_r = H^1/2 M H^1/2 = H J^-1 H
+    Cr = (V * np.sqrt(clipped)) @ V.T
+    Cr = (Cr / root[:, None]) * root[None, :]
+    C = np.eye(D) + U @ (Cr - np.eye(len(h))) @ U.T
+    return C, mu

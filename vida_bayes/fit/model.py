@@ -61,6 +61,9 @@ class OscillatorModel:
         self.ndim = len(self.names)
         self.kernel = WhittleKernel(self.omega, self.power, self.B, self.dt, self.n)
         self.debiased = None
+        #: ``(theta_hat, C)`` once :meth:`use_curvature_adjustment` is on: the Whittle terms are read at
+        #: ``theta_hat + C (theta - theta_hat)``
+        self.curvature = None
         self.likelihood_kind = "tapered_whittle"
         if card.likelihood == "debiased_whittle":
             self.use_debiased()
@@ -208,16 +211,51 @@ class OscillatorModel:
         """
         from .likelihood import bin_correlation_weights
 
-        weights = bin_correlation_weights(self.bin_correlation(theta))
+        self._bin_corr = self.bin_correlation(theta)
+        weights = bin_correlation_weights(self._bin_corr)
         self.debiased.set_bin_weights(weights)
         self.likelihood_kind = "debiased_whittle, bins weighted by their correlation"
         return weights
 
+    def log_expected_jacobian(self, theta, step: float = 1e-4) -> np.ndarray:
+        """``d log lambda_k / d theta_j`` of the debiased expected periodogram at ``theta`` (D,), shape (M, D).
+
+        Central differences of ``step`` in each coordinate (all are logs or log-PSD knots, so one step fits all).
+        """
+        self.use_debiased()
+        theta = np.asarray(theta, dtype=float)
+        shifted = np.concatenate([theta + step * np.eye(self.ndim), theta - step * np.eye(self.ndim)])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            log_lam = np.log(self._debiased_expected(shifted))
+        return ((log_lam[: self.ndim] - log_lam[self.ndim :]) / (2 * step)).T
+
+    def use_curvature_adjustment(self, theta) -> np.ndarray:
+        """Give the Whittle terms the Godambe curvature about ``theta`` (the mode); returns the information ratios.
+
+        The bins' correlation is the one the weights came from (else computed at ``theta``).  See
+        :func:`~vida_bayes.fit.likelihood.curvature_adjustment`; the phenomenon's own terms are not adjusted.
+        """
+        from .likelihood import curvature_adjustment
+
+        self.use_debiased()
+        theta = np.asarray(theta, dtype=float)
+        corr = getattr(self, "_bin_corr", None)
+        if corr is None:
+            corr = self.bin_correlation(theta)
+        C, ratios = curvature_adjustment(self.log_expected_jacobian(theta), self.debiased.bin_weights, corr)
+        self.curvature = (theta.copy(), C)
+        self.likelihood_kind += ", Godambe curvature"
+        return ratios
+
     def log_likelihood(self, theta) -> np.ndarray:
         theta = np.atleast_2d(theta)
         if self.debiased is not None:
+            at = theta
+            if self.curvature is not None:
+                center, C = self.curvature
+                at = center + (theta - center) @ C.T
             with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                ll = self.debiased.whittle(self._debiased_expected(theta), overwrite=True)
+                ll = self.debiased.whittle(self._debiased_expected(at), overwrite=True)
             if self.phenomenon is not None:
                 ll = ll + self.phenomenon.extra_loglike(self, theta)
             return ll

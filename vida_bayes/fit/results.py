@@ -208,6 +208,7 @@ def sampler_summary(result) -> dict:
         "likelihood": getattr(result.model, "likelihood_kind", "tapered_whittle"),
         "independence_acceptance": float(getattr(run, "independence_acceptance", 0.0)),
         "bin_weights": _bin_weights_summary(result),
+        "curvature_adjustment": _curvature_summary(result),
         "settings": dataclasses.asdict(result.model.card.sampler),
         "map_log_prob": float(result.map_log_prob),
         "n_optimizer_starts": int(result.n_starts),
@@ -222,6 +223,19 @@ def _bin_weights_summary(result):
     if w is None:
         return None
     return {"effective_bins": float(np.sum(w)), "n_bins": int(len(w)), "min": float(np.min(w))}
+
+
+def _curvature_summary(result):
+    """The Godambe adjustment's information ratios (1: the Whittle curvature was right), or ``None``."""
+    from .likelihood import CURVATURE_MAX_RATIO
+
+    r = getattr(result, "curvature_ratios", None)
+    if r is None:
+        return None
+    r = np.asarray(r, dtype=float)
+    return {"informed_directions": int(r.size), "ratio_min": float(r.min()) if r.size else 1.0,
+            "ratio_max": float(r.max()) if r.size else 1.0,
+            "clipped": int(np.sum((r < 1 / CURVATURE_MAX_RATIO) | (r > CURVATURE_MAX_RATIO)))}
 
 
 def _moves_text(run) -> str:

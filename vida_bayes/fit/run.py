@@ -89,6 +89,8 @@ class FitResult:
     n_starts: int = 0
     #: the Whittle terms' weights (``[likelihood] bin_weights = "correlation"``), one per bin, else ``None``
     bin_weights: np.ndarray | None = None
+    #: information ratios of the Godambe curvature adjustment, one per informed direction, else ``None``
+    curvature_ratios: np.ndarray | None = None
     elapsed_s: float = 0.0
     rest: RestSpec = field(default_factory=RestSpec)
     warnings: list = field(default_factory=list)
@@ -322,6 +324,12 @@ def fit_signal(
             # as a block: weights from the bins' correlation at the mode, then the mode again
             result.bin_weights = model.use_bin_weights(best)
             best, best_lp, more = find_map(model, [best] + [r[1] for r in all_results[:2]])
+            all_results = all_results + more
+        if card.curvature_adjustment == "godambe":
+            # the weights leave a peak's position too wide (its g_k changes sign inside a correlated
+            # block): the curvature of the estimator's spread, about the mode, then the mode again
+            result.curvature_ratios = model.use_curvature_adjustment(best)
+            best, best_lp, more = find_map(model, [best])
             all_results = all_results + more
         result.map_theta, result.map_log_prob, result.n_starts = best, best_lp, len(all_results)
         cov = laplace_covariance(model, best)
