@@ -10,7 +10,7 @@ from vida_bayes._errors import VidaInputError
 from vida_bayes.cards import card_from_dict, load_card
 from vida_bayes.cli import main
 from vida_bayes.oscillator import C_SHAPE
-from vida_bayes.phenomena.waves import hull_transfer, jonswap_psd, smooth_peak_period
+from vida_bayes.phenomena.waves import G, hull_transfer, jonswap_psd, pressure_attenuation, smooth_peak_period, wavenumber
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -41,6 +41,58 @@ def _fit(tmp_path, capsys, card, extra=(), duration="60", seed="1", fps="30"):
     out, err = capsys.readouterr()
     assert code == 0, err
     return truth, json.loads((fit / "summary.json").read_text()), sim, fit
+
+
+def test_finite_depth_dispersion_and_pressure():
+    omega = np.linspace(0.05, 6.0, 400)
+    for depth in (0.5, 5.0, 40.0):
+        k = wavenumber(omega, depth)
+        assert np.allclose(G * k * np.tanh(k * depth), omega**2, rtol=1e-12)
+    assert np.array_equal(wavenumber(omega, None), omega**2 / G)
+    fast = omega > 0.3  # k h > 90 in 10 km of water: deep (a 125 s wave at 0.05 rad/s is not)
+    assert np.allclose(wavenumber(omega[fast], 1e4), omega[fast] ** 2 / G, rtol=1e-12)
+    # shallow water: non-dispersive, c = sqrt(g h)
+    k = wavenumber(np.array([0.01]), 2.0)
+    assert omega[0] > 0 and (0.01 / k[0]) == pytest.approx(np.sqrt(G * 2.0), rel=1e-4)
+    assert wavenumber(np.array([0.0]), 5.0)[0] == 0.0
+    # the bottom pressure: cosh(k(h-d))/cosh(kh); 1 at the surface; deep water's exp(-kd) for large h
+    k = wavenumber(omega, 8.0)
+    assert np.allclose(pressure_attenuation(k, 2.0, 8.0), np.cosh(k * 6.0) / np.cosh(k * 8.0), rtol=1e-12)
+    assert np.allclose(pressure_attenuation(k, 0.0, 8.0), 1.0)
+    assert np.allclose(pressure_attenuation(k[fast], 2.0, 1e4), np.exp(-2.0 * k[fast]))
+    assert np.all(np.isfinite(pressure_attenuation(np.array([1e4]), 2.0, 8.0)))
+    # the hull: deep water is the limit; in 3 m of water a long wave (12 s) moves an 8 m hull more
+    # (its bottom pressure decays less and its wavelength is shorter)
+    w = 2 * np.pi / np.array([3.0, 6.0, 12.0])
+    assert np.allclose(hull_transfer(w, 8.0, 1.0, 3.0, 1.2, depth=1e4), hull_transfer(w, 8.0, 1.0, 3.0, 1.2), rtol=1e-10)
+    assert abs(hull_transfer(w[2], 8.0, 1.0, 3.0, 1.2, depth=3.0)) > 2 * abs(hull_transfer(w[2], 8.0, 1.0, 3.0, 1.2))
+
+
+def test_finite_depth_card_fits_and_refuses_a_grounded_boat(tmp_path, capsys):
+    base = (ROOT / "models" / "sailboat_pitch.toml").read_text()
+    card = tmp_path / "shallow.toml"
+    card.write_text(base.replace("# water_depth = 6.0 ", "water_depth = 3.0  "))
+    assert load_card(card).phenomenon.water_depth == 3.0
+    sim, fit = tmp_path / "sim", tmp_path / "fit"
+    assert main(["simulate", "--model", str(card), "--duration", "120", "--fps", "10", "--seed", "4", "--out", str(sim)]) == 0
+    assert main(["fit", str(sim / "tracks.csv"), "--model", str(card), "--seed", "0", "--no-progress", "--force-draws", "50",
+                 "--out", str(fit)]) == 0
+    s = json.loads((fit / "summary.json").read_text())
+    truth = json.loads((sim / "truth.json").read_text())["parameters"]
+    assert s["phenomenon"]["water_depth_m"] == 3.0
+    for name in ("omega0", "jonswap_tp", "hull_along"):
+        q = s["parameters"][name]
+        assert q["q05"] <= truth[name] <= q["q95"], (name, q, truth[name])
+    # the wavelength at the peak period is the finite-depth one (shorter than deep water's g T²/2 pi)
+    tp, length = s["parameters"]["wave_period_peak"]["q50"], s["parameters"]["wave_length_peak"]["q50"]
+    assert length == pytest.approx(2 * np.pi / wavenumber(2 * np.pi / tp, 3.0)[()], rel=0.02)
+    assert length < 0.8 * G * tp**2 / (2 * np.pi)
+    capsys.readouterr()
+    for text, msg in (("water_depth = 0.8  ", "aground"), ('water_depth = "shallow"  ', "water_depth")):
+        card.write_text(base.replace("# water_depth = 6.0 ", text))
+        assert main(["fit", str(sim / "tracks.csv"), "--model", str(card), "--out", str(tmp_path / "no")]) == 2
+        err = capsys.readouterr().err
+        assert msg in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "no").exists()
 
 
 def test_smooth_peak_period_lies_between_bins():

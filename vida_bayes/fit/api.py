@@ -160,7 +160,9 @@ def write_phenomenon(result: FitResult, path, idx, theta, force, t, seed: int = 
     coords = {"t": (("time",), np.asarray(t, dtype=float), {"units": "s"}), **coords}
     attrs = {"kind": phen.kind, "vida_bayes_format_version": R.FORMAT_VERSION}
     if phen.kind == "waves":
-        attrs.update({"axis": phen.axis, "wave_direction_deg": float(phen.table.get("wave_direction_deg", 0.0))})
+        attrs.update({"axis": phen.axis, "wave_direction_deg": float(phen.table.get("wave_direction_deg", 0.0)),
+                      # netCDF attributes cannot be None: 0 stands for deep water
+                      "water_depth_m": float(phen.water_depth or 0.0)})
     ds = xr.Dataset(data, coords=coords, attrs=attrs)
     with atomic_path(path) as tmp:
         ds.to_netcdf(str(tmp), engine="h5netcdf")
@@ -171,6 +173,7 @@ def write_phenomenon(result: FitResult, path, idx, theta, force, t, seed: int = 
             "note": "summaries from independent posterior draws: r_hat is not defined, ess_bulk counts the draws"}
     if phen.kind == "waves":
         info.update({"axis": phen.axis, "wave_direction_deg": attrs["wave_direction_deg"],
+                     "water_depth_m": phen.water_depth,
                      "visible_band_hz": phen.visible_band_hz})
     return info, params
 

@@ -8,7 +8,10 @@ For a block hull of length L, beam B, draft d and height H in deep water
 
 with ``l`` the hull's length along the wave (L for pitch, B for roll; the
 density and the other dimension cancel) and ``c_a`` an added-inertia factor
-(rad/s² per metre of wave amplitude).  The free spectrum's knots here are the
+(rad/s² per metre of wave amplitude).  In water of finite depth ``h`` (the
+card's ``water_depth``) ``k`` solves ``omega² = g k tanh(k h)`` and ``e^{-kd}``
+becomes ``cosh(k (h - d)) / cosh(k h)``: the bottom pressure of a long wave
+decays less, so a boat in shallow water sees more of the swell.  The free spectrum's knots here are the
 *wave elevation* PSD ``G_eta`` (m²/Hz) and the force PSD is
 ``|T|² G_eta``: where the hull cannot see a wavelength (``T`` ≈ 0: the zeros
 of the bracket, and long waves), the elevation's conditional falls back to its
@@ -25,7 +28,7 @@ drifts towards the wave peak), which the paper's assumption excludes.
 only scale it and are drawn from their priors afterwards, rescaling each
 elevation draw.  Summaries: significant wave height ``H_s = 4 std(eta)``,
 peak period (:func:`smooth_peak_period` of the elevation's periodogram) and
-deep-water wavelength ``g T_p² / 2 pi`` — all over the band
+the wavelength ``2 pi / k`` at that period (``g T_p² / 2 pi`` in deep water) — all over the band
 the hull sees (``|T| >= 10 %`` of its maximum, recorded as
 ``visible_band_hz``): a small hull cannot see long swell, and the elevation
 it cannot see is only its prior.
@@ -111,14 +114,54 @@ def smooth_peak_period(spec, freq):
     return 1.0 / (freq[j] + np.clip(shift, -0.5, 0.5) * df)
 
 
-def hull_transfer(omega, length_along, draft, height, added=1.0):
-    """``T(omega)`` (rad/s² per m of wave amplitude), broadcasting over arrays."""
+def wavenumber(omega, depth=None, g: float = G):
+    """Wavenumber ``k`` (rad/m) of linear waves: ``omega² = g k tanh(k h)``, broadcasting.
+
+    ``depth`` (m) ``None`` or infinite: deep water, ``k = omega²/g``.  Otherwise
+    Newton's method from Eckart's (1952) approximation, to machine precision
+    (the residual's relative size falls below 1e-14 in at most 8 steps).
+    """
     omega = np.asarray(omega, dtype=float)
-    k = omega**2 / G
+    k_deep = omega**2 / g
+    if depth is None or not np.isfinite(depth):
+        return k_deep
+    h = float(depth)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        k = k_deep / np.sqrt(np.tanh(k_deep * h))  # Eckart: within 5 %
+        k = np.where(omega > 0, k, 0.0)
+        for _ in range(8):
+            th = np.tanh(k * h)
+            f = g * k * th - omega**2
+            df = g * th + g * k * h * (1 - th * th)
+            k = np.where(omega > 0, k - f / np.where(df > 0, df, 1.0), 0.0)
+    return k
+
+
+def pressure_attenuation(k, draft, depth=None):
+    """Dynamic pressure at ``draft`` (m) below the surface per unit at the surface: ``e^{-kd}`` in deep
+    water, ``cosh(k (h - d)) / cosh(k h)`` in water of ``depth`` h."""
+    k = np.asarray(k, dtype=float)
+    if depth is None or not np.isfinite(depth):
+        return np.exp(-k * draft)
+    h = float(depth)
+    # the ratio of cosh written with exponentials: no overflow for large k h
+    return (np.exp(-k * draft) + np.exp(-k * (2 * h - draft))) / (1 + np.exp(-2 * k * h))
+
+
+def hull_transfer(omega, length_along, draft, height, added=1.0, depth=None):
+    """``T(omega)`` (rad/s² per m of wave amplitude), broadcasting over arrays.
+
+    ``depth`` (m): the water's depth; ``None`` for deep water.  It sets the
+    wavenumber (:func:`wavenumber`) and the pressure's decay to the bottom of
+    the hull (:func:`pressure_attenuation`).
+    """
+    omega = np.asarray(omega, dtype=float)
+    k = wavenumber(omega, depth)
     z = k * length_along / 2
     with np.errstate(divide="ignore", invalid="ignore"):
         bracket = np.sin(z) - z * np.cos(z)
-        t = 24 * G * bracket * np.exp(-k * draft) / (k**2 * added * length_along * draft * (length_along**2 + height**2))
+        t = 24 * G * bracket * pressure_attenuation(k, draft, depth) / (
+            k**2 * added * length_along * draft * (length_along**2 + height**2))
     return np.where(k > 0, t, 0.0)
 
 
@@ -132,7 +175,7 @@ class WavePhenomenon(Phenomenon):
         "water_density": "kg/m^3 (cancels in the moment over inertia; kept for the record)",
         "added_inertia": "factor on the dry inertia (1 = none)",
     }
-    OTHER_KEYS = {"axis", "wave_direction_deg", "spectrum", "peak_enhancement", "hs", "tp"}
+    OTHER_KEYS = {"axis", "wave_direction_deg", "spectrum", "peak_enhancement", "hs", "tp", "water_depth"}
 
     def validate(self):
         axis = self.table.get("axis", "pitch")
@@ -142,6 +185,17 @@ class WavePhenomenon(Phenomenon):
         if self.median("draft") >= self.median("hull_height"):
             raise VidaInputError("phenomenon.draft: the draft must be smaller than the hull height")
         self.along = "hull_length" if axis == "pitch" else "hull_beam"
+        depth = self.table.get("water_depth", "deep")
+        if depth == "deep":
+            self.water_depth = None
+        elif isinstance(depth, (int, float)) and not isinstance(depth, bool) and depth > 0:
+            self.water_depth = float(depth)
+            if self.water_depth <= self.median("draft"):
+                raise VidaInputError(
+                    f"phenomenon.water_depth: {self.water_depth:g} m is not deeper than the draft "
+                    f"({self.median('draft'):g} m): the boat would be aground")
+        else:
+            raise VidaInputError(f'phenomenon.water_depth: a depth in m > 0, or "deep"; got {depth!r}')
         self.spectrum = self.table.get("spectrum", "free")
         if self.spectrum not in ("free", "jonswap"):
             raise VidaInputError(f"phenomenon.spectrum: 'free' or 'jonswap', got {self.spectrum!r}")
@@ -183,7 +237,7 @@ class WavePhenomenon(Phenomenon):
         d = np.exp(theta[:, model.n_base + 1])[:, None]
         h = self.median("hull_height") if height is None else np.asarray(height)[:, None]
         a = self.median("added_inertia") if added is None else np.asarray(added)[:, None]
-        return hull_transfer(omega[None, :], la, d, h, a)
+        return hull_transfer(omega[None, :], la, d, h, a, depth=self.water_depth)
 
     def staged_hold(self, model):
         # the hull's zeros move with its length: let the sea and the knots settle first, or the
@@ -239,20 +293,21 @@ class WavePhenomenon(Phenomenon):
         freq = np.fft.rfftfreq(n, dt)
         spec = np.abs(E_vis) ** 2 * 2 * dt / n
         tp = smooth_peak_period(spec[:, 1:], freq[1:])
+        length = 2 * np.pi / wavenumber(2 * np.pi / tp, self.water_depth)
         band = model.spectrum.freq[visible.any(axis=0)]
         self.visible_band_hz = [float(band.min()), float(band.max())] if band.size else [0.0, 0.0]
         data = {
             "eta": (("draw", "time"), eta, {"units": "m", "long_name": "surface elevation at the observed boat"}),
             "wave_height_significant": (("draw",), hs, {"units": "m"}),
             "wave_period_peak": (("draw",), tp, {"units": "s"}),
-            "wave_length_peak": (("draw",), G * tp**2 / (2 * np.pi), {"units": "m"}),
+            "wave_length_peak": (("draw",), length, {"units": "m"}),
             "eta_psd": (("draw", "freq"), spec[:, 1:], {"units": "m^2/Hz"}),
         }
         coords = {"freq": (("freq",), freq[1:], {"units": "Hz"})}
         scalars = {
             "wave_height_significant": hs,
             "wave_period_peak": tp,
-            "wave_length_peak": G * tp**2 / (2 * np.pi),
+            "wave_length_peak": length,
         }
         units = {"wave_height_significant": "m", "wave_period_peak": "s", "wave_length_peak": "m"}
         return data, coords, scalars, units
@@ -301,7 +356,7 @@ class WavePhenomenon(Phenomenon):
                 E = np.fft.rfft(z - z.mean())
             E[0] = 0
             eta = np.fft.irfft(E, n=m)
-            u = np.fft.irfft(E * hull_transfer(2 * np.pi * f, la, d, h, a), n=m)
+            u = np.fft.irfft(E * hull_transfer(2 * np.pi * f, la, d, h, a, depth=self.water_depth), n=m)
             return u, {"eta": eta}
 
         rec = simulate_oscillator(
@@ -311,7 +366,7 @@ class WavePhenomenon(Phenomenon):
         eta = rec.extra["eta"]
         # the record's peak over the band the true hull sees, as the fit states it
         freq = np.fft.rfftfreq(eta.size, 1.0 / fps)[1:]
-        absT = np.abs(hull_transfer(2 * np.pi * freq, la, d, h, a))
+        absT = np.abs(hull_transfer(2 * np.pi * freq, la, d, h, a, depth=self.water_depth))
         spec = np.abs(np.fft.rfft(eta - eta.mean())[1:]) ** 2
         spec[absT < VISIBLE_FRACTION * absT.max()] = 0
         rec.params.update({

@@ -69,7 +69,7 @@ def waves_section(ctx) -> Section:
     band = ctx.summary["phenomenon"].get("visible_band_hz", [float("nan")] * 2)
     reading = [
         f"The significant wave height is {_interval(p['wave_height_significant'])} m, the peak period "
-        f"{_interval(p['wave_period_peak'])} s and the deep-water wavelength {_interval(p['wave_length_peak'])} m.",
+        f"{_interval(p['wave_period_peak'])} s and the wavelength {_interval(p['wave_length_peak'])} m.",
         f"These hold for the waves the hull responds to ({fmt(band[0], 3)}–{fmt(band[1], 3)} Hz); "
         "longer swell barely moves a small boat, so there the elevation is only its prior.",
     ]

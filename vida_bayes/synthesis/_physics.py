@@ -93,17 +93,21 @@ def deep_water_k(omega, g: float = G):
     return np.asarray(omega, dtype=float) ** 2 / g
 
 
-def propagate(eta, dt: float, distance, g: float = G):
+def propagate(eta, dt: float, distance, g: float = G, depth=None):
     """Elevation at ``distance`` (m) down-wave from where ``eta`` (..., N) was observed.
 
-    Each Fourier component is delayed by ``distance / c(omega)`` (deep water,
-    ``c = g/omega``), i.e. multiplied by ``exp(-j k distance)`` with
-    ``k = omega²/g``.  Returns the rfft coefficients (..., N//2+1) and omega.
+    Each Fourier component is delayed by ``distance / c(omega)``, i.e.
+    multiplied by ``exp(-j k distance)`` with ``k`` the linear wavenumber
+    (deep water ``k = omega²/g``, phase speed ``g/omega``; in water of
+    ``depth`` m, ``omega² = g k tanh(k depth)``).  Returns the rfft
+    coefficients (..., N//2+1) and omega.
     """
+    from ..phenomena.waves import wavenumber
+
     n = np.shape(eta)[-1]
     E = np.fft.rfft(eta, axis=-1)
     omega = 2 * np.pi * np.fft.rfftfreq(n, d=dt)
-    k = deep_water_k(omega, g)
+    k = wavenumber(omega, depth, g)
     return E * np.exp(-1j * k * distance), omega
 
 
@@ -126,10 +130,12 @@ def _p(q, length):
     return -1j * np.where(np.abs(half) < 1e-3, small, big)
 
 
-def froude_krylov(omega, length, beam, draft, heading_rel, rho: float = 1025.0, g: float = G):
-    """Froude–Krylov excitation per unit wave amplitude on a rectangular block hull (deep water).
+def froude_krylov(omega, length, beam, draft, heading_rel, rho: float = 1025.0, g: float = G, depth=None):
+    """Froude–Krylov excitation per unit wave amplitude on a rectangular block hull.
 
-    The dynamic pressure ``rho g a exp(-k d)`` of a wave travelling at
+    The dynamic pressure ``rho g a exp(-k d)`` (deep water; in water of ``depth``
+    m, ``rho g a cosh(k (depth - d)) / cosh(k depth)`` with the finite-depth
+    wavenumber) of a wave travelling at
     ``heading_rel`` (rad, 0 = along the hull's length, towards its bow at
     +x) is integrated over the bottom ``[-L/2, L/2] x [-B/2, B/2]``:
 
@@ -141,13 +147,15 @@ def froude_krylov(omega, length, beam, draft, heading_rel, rho: float = 1025.0, 
 
     Returns ``(F, M_pitch, M_roll)`` (complex, shape of ``omega``) in N/m and N·m/m.
     """
-    k = deep_water_k(omega, g)
+    from ..phenomena.waves import pressure_attenuation, wavenumber
+
+    k = wavenumber(omega, depth, g)
     kx, ky = k * np.cos(heading_rel), k * np.sin(heading_rel)
-    depth = rho * g * np.exp(-k * draft)
+    bottom = rho * g * pressure_attenuation(k, draft, depth)
     return (
-        depth * _s(kx, length) * _s(ky, beam),
-        depth * _p(kx, length) * _s(ky, beam),
-        depth * _s(kx, length) * _p(ky, beam),
+        bottom * _s(kx, length) * _s(ky, beam),
+        bottom * _p(kx, length) * _s(ky, beam),
+        bottom * _s(kx, length) * _p(ky, beam),
     )
 
 

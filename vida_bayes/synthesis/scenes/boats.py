@@ -6,7 +6,8 @@ attribute; 0 = along the observed boat's pitch axis, taken as the image's
 horizontal, +x to the right).  A synthetic boat at ``(x_m, y_m)`` on the water
 sees the same wave delayed by its distance along the wave direction: each
 Fourier component of ``eta`` is multiplied by ``exp(-j k s)``, ``k = omega²/g``
-(deep water, phase speed ``g/omega``).  Its rectangular block hull (length L,
+(deep water, phase speed ``g/omega``; with the fit card's ``water_depth``, the
+finite-depth ``omega² = g k tanh(k h)``, which also sets the pressure's decay).  Its rectangular block hull (length L,
 beam B, draft d, height H, heading) turns the wave into a Froude–Krylov heave
 force and pitch and roll moments (:func:`.._physics.froude_krylov`), and::
 
@@ -70,8 +71,10 @@ class Boats(Scene):
             if b["height_m"] <= b["draft_m"]:
                 raise VidaInputError(f"{where} [[boat]] #{i + 1}: 'height_m' must exceed 'draft_m' (the hull must float)")
 
-    def responses(self, eta, dt, wave_dir_deg):
-        """Pitch, roll (rad), heave (m) and elevation (m) at each boat on the fine grid, (D, M, B) each."""
+    def responses(self, eta, dt, wave_dir_deg, depth=None):
+        """Pitch, roll (rad), heave (m) and elevation (m) at each boat on the fine grid, (D, M, B) each.
+
+        ``depth``: the water's depth (m), ``None`` for deep water (the fit's card's ``water_depth``)."""
         rho, g, ov = self.p["water_density"], self.p["gravity"], self.p["oversample"]
         n = eta.shape[1]
         m_fine, h = n * ov, dt / ov
@@ -79,9 +82,9 @@ class Boats(Scene):
         out = {k: np.empty((eta.shape[0], m_fine, len(self.items))) for k in ("pitch", "roll", "heave", "eta")}
         for i, b in enumerate(self.items):
             s = b["x_m"] * np.cos(th) + b["y_m"] * np.sin(th)
-            E, omega = propagate(eta, dt, s, g)
+            E, omega = propagate(eta, dt, s, g, depth)
             F, Mp, Mr = froude_krylov(omega, b["length_m"], b["beam_m"], b["draft_m"],
-                                      th - np.radians(b["heading_deg"]), rho, g)
+                                      th - np.radians(b["heading_deg"]), rho, g, depth)
             L, B, d, H, f = b["length_m"], b["beam_m"], b["draft_m"], b["height_m"], b["added_inertia_factor"]
             mass = rho * L * B * d * f
 
@@ -101,7 +104,8 @@ class Boats(Scene):
 
     def simulate(self, drive):
         wave_dir = float(drive.attrs.get("wave_direction_deg", 0.0))
-        fine, h = self.responses(drive.series, drive.dt, wave_dir)
+        depth = float(drive.attrs.get("water_depth_m", 0.0)) or None  # 0: deep water
+        fine, h = self.responses(drive.series, drive.dt, wave_dir, depth)
         at = {k: np.moveaxis(periodic_interp(np.moveaxis(v, 1, 2), h, drive.t_frames), 2, 1) for k, v in fine.items()}
         tilt = np.empty_like(at["pitch"])
         top = np.empty(at["pitch"].shape + (2,))
