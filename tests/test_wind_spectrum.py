@@ -20,6 +20,8 @@ from vida_bayes.cli import main
 from vida_bayes.fit.model import OscillatorModel
 from vida_bayes.fit.run import RestSpec
 from vida_bayes.phenomena.wind import (
+    kaimal_mean_variance,
+    kaimal_psd,
     linearised_force_psd,
     von_karman_mean_variance,
     von_karman_psd,
@@ -46,9 +48,11 @@ def _band_log_ratios(freq, record_psd, model, edges):
     return np.array(ratio), np.array(se)
 
 
-def test_linearised_spectrum_matches_the_simulated_drag_force():
+@pytest.mark.parametrize("kind", ["von_karman", "kaimal"])
+def test_linearised_spectrum_matches_the_simulated_drag_force(kind):
     """Level and shape of G_u = (2 kappa V̄)² S_v against the simulator's kappa V(t)² (Hann periodograms, 100 records)."""
     raw = _raw()
+    raw["phenomenon"]["spectrum"] = kind
     # a short length scale puts the von Kármán corner (V/(8.4 L) = 0.036 Hz) well inside the band
     raw["phenomenon"]["simulate"].update({"mean_speed": 6.0, "turbulence_intensity": 0.2, "length_scale": 20.0})
     card = card_from_dict(raw)
@@ -67,18 +71,23 @@ def test_linearised_spectrum_matches_the_simulated_drag_force():
         psd.append(np.abs(np.fft.rfft((u - u.mean()) * w)) ** 2 * 2 / (n * fps))  # one-sided PSD estimate
     psd = np.array(psd)
     kappa = rec.params["kappa"]
-    g_model = linearised_force_psd(kappa, 6.0, 0.2, 20.0)(freq)
+    g_model = linearised_force_psd(kappa, 6.0, 0.2, 20.0, kind)(freq)
+    other = "kaimal" if kind == "von_karman" else "von_karman"
     # from below the corner into the f^(-5/3) range (Nyquist is 5 Hz); bin 1 is spoilt by the taper and the mean
     edges = np.array([0.01, 0.02, 0.04, 0.08, 0.16, 0.4, 1.0, 2.5])
     ratio, se = _band_log_ratios(freq, psd, g_model, edges)
     assert se.max() < 0.1, se  # the check can see a factor of two (ln 2 = 0.69)
     # the linearisation drops kappa v'^2: ~I^2 = 4 % more power; allow 10 % model error plus 4 standard errors
     assert np.all(np.abs(ratio) < 0.1 + 4 * se), (ratio, se)
-    for wrong in (linearised_force_psd(kappa, 6.0, 0.2 / np.sqrt(2), 20.0), linearised_force_psd(kappa, 6.0, 0.2 * np.sqrt(2), 20.0)):
+    for wrong in (linearised_force_psd(kappa, 6.0, 0.2 / np.sqrt(2), 20.0, kind),
+                  linearised_force_psd(kappa, 6.0, 0.2 * np.sqrt(2), 20.0, kind)):
         bad, _ = _band_log_ratios(freq, psd, wrong(freq), edges)
         assert np.all(np.abs(bad) > 0.1 + 4 * se), bad  # a factor of two in the level fails in every band
     # L four times too long (the same tail level, the corner two octaves lower) fails below the corner
-    bad, _ = _band_log_ratios(freq, psd, linearised_force_psd(kappa, 6.0, 0.2, 80.0)(freq) * 4 ** (2 / 3), edges)
+    bad, _ = _band_log_ratios(freq, psd, linearised_force_psd(kappa, 6.0, 0.2, 80.0, kind)(freq) * 4 ** (2 / 3), edges)
+    assert np.any(np.abs(bad) > 0.1 + 4 * se), bad
+    # the other spectrum's shape (same variance and length scale) fails somewhere in the band
+    bad, _ = _band_log_ratios(freq, psd, linearised_force_psd(kappa, 6.0, 0.2, 20.0, other)(freq), edges)
     assert np.any(np.abs(bad) > 0.1 + 4 * se), bad
     # the mean force is kappa E[V²] = kappa V̄² (1 + I²) (the I² term is 4 %, here 40 standard errors), within the
     # scatter of the record means and 0.5 % for the simulator's periodic synthesis (no gusts slower than its period)
@@ -110,6 +119,54 @@ def test_mean_variance_function():
     # ~17000 segment means: the variance is known to ~2 %, and the 2/r asymptote is 30 % off here
     assert np.var(means) == pytest.approx(expected, rel=0.06)
     assert abs(np.var(means) / ((ti * vbar) ** 2 * 2 / 3.0) - 1) > 0.15
+
+
+def test_kaimal_spectrum_and_mean_variance():
+    """Kaimal's S_v: unit-normalised with S(0) = 4 sigma² L/V; phi(r) against the spectral integral and simulated means."""
+    psd = kaimal_psd(1.0, 1.0, 1.0)
+    assert integrate.quad(psd, 0, np.inf, limit=200)[0] == pytest.approx(1.0, rel=1e-6)
+    assert psd(0.0) == pytest.approx(4.0)
+    for r in (0.01, 0.7, 12.0, 500.0):
+        edges = np.concatenate([[0.0], np.arange(1, 3000) / r])
+        val = sum(integrate.quad(lambda f: psd(f) * np.sinc(f * r) ** 2, a, b)[0] for a, b in zip(edges[:-1], edges[1:]))
+        val += integrate.quad(lambda f: psd(f) / (2 * (np.pi * f * r) ** 2), edges[-1], np.inf)[0]
+        assert kaimal_mean_variance(r) == pytest.approx(val, rel=2e-3), r
+    assert kaimal_mean_variance(1e-6) == pytest.approx(1.0, rel=1e-3)
+    assert kaimal_mean_variance(1e9) == pytest.approx(2e-9, rel=1e-3)
+    assert kaimal_mean_variance(3e3) == pytest.approx(2 / 3e3, rel=5e-3)  # joins the asymptote smoothly
+    # the broader knee: at one length scale the mean scatters less than von Karman's
+    assert kaimal_mean_variance(1.0) < 0.85 * von_karman_mean_variance(1.0)
+    rng = np.random.default_rng(8)
+    dt, m, vbar, ti, ls = 0.05, 2**20, 6.0, 0.2, 30.0
+    f = np.fft.rfftfreq(m, dt)
+    W = np.fft.rfft(rng.standard_normal(m)) * np.sqrt(kaimal_psd(vbar, ti, ls)(f) / (2 * dt))
+    W[0] = 0
+    v = np.fft.irfft(W, n=m)
+    seg = int(round(2.0 * ls / vbar / dt))
+    means = v[: (m // seg) * seg].reshape(-1, seg).mean(axis=1)
+    assert np.var(means) == pytest.approx((ti * vbar) ** 2 * kaimal_mean_variance(2.0), rel=0.06)
+    assert abs(np.var(means) / ((ti * vbar) ** 2 * von_karman_mean_variance(2.0)) - 1) > 0.1
+
+
+def test_recovery_on_a_simulated_kaimal_tree(tmp_path, capsys):
+    """``spectrum = "kaimal"``: the simulator draws Kaimal gusts, the fit samples V̄, I, L under them."""
+    card = tmp_path / "kaimal.toml"
+    card.write_text(CARD.read_text().replace('spectrum = "von_karman"', 'spectrum = "kaimal"'))
+    assert load_card(card).phenomenon.spectrum == "kaimal"
+    sim, fit = tmp_path / "sim", tmp_path / "fit"
+    assert main(["simulate", "--model", str(card), "--duration", "120", "--fps", "10", "--seed", "6", "--out", str(sim)]) == 0
+    tp = json.loads((sim / "truth.json").read_text())["parameters"]
+    assert main(["fit", str(sim / "tracks.csv"), "--model", str(card), "--rest", f"{tp['x_rest']:g}", "--seed", "6",
+                 "--force-draws", "50", "--no-progress", "--out", str(fit)]) == 0
+    p = json.loads((fit / "summary.json").read_text())["parameters"]
+    for name in ("wind_mean_speed", "wind_turbulence_intensity", "omega0"):  # (the damping: tests of the fit)
+        q = p[name]
+        assert q["q05"] <= tp[name] <= q["q95"], (name, q, tp[name])
+        assert q["r_hat"] < 1.02 and q["ess_bulk"] > 400, (name, q)
+    import xarray as xr
+
+    with xr.open_dataset(fit / "phenomenon.nc", engine="h5netcdf") as ds:
+        assert "kaimal" in ds["gust_psd_model"].attrs["long_name"]
 
 
 def test_model_plumbing():
@@ -193,7 +250,7 @@ def test_recovery_on_a_simulated_tree(tmp_path, capsys):
         ("wind_mean_speed", {"dist": "lognormal", "median": -6.0, "sigma": 0.5}, "phenomenon.wind_mean_speed"),
         ("wind_length_scale", {"dist": "loguniform", "lower": 50.0, "upper": 10.0}, "phenomenon.wind_length_scale"),
         ("wind_turbulence_intensity", {"dist": "loguniform", "lower": 0.05, "upper": 2.0}, "phenomenon.wind_turbulence_intensity"),
-        ("spectrum", "kaimal", "phenomenon.spectrum"),
+        ("spectrum", "davenport", "phenomenon.spectrum"),
     ],
 )
 def test_bad_card_input(key, table, match):

@@ -23,7 +23,7 @@ Two force spectra (``spectrum`` in the card's ``[phenomenon]`` table):
     ``E[V²] = ū/kappa`` and ``Var V ≈ Var u / (4 kappa² V̄²)``; then ``kappa``
     and ``x_rest`` are sampled by emcee with the rest.
 
-``"von_karman"``
+``"von_karman"`` (or ``"kaimal"``)
     A physical wind through the drag linearisation.  With ``V = V̄ + v'``,
     ``u = kappa (V̄² + 2 V̄ v' + v'²)``; dropping the second-order ``v'²`` term
     (relative power ``I²/2``, 2 % at ``I = 0.2``) the force fluctuation has the
@@ -32,7 +32,9 @@ Two force spectra (``spectrum`` in the card's ``[phenomenon]`` table):
         G_u(f) = (2 kappa V̄)² S_v(f) c(f),
         S_v(f) = 4 sigma_v² (L/V̄) / (1 + 70.8 (f L/V̄)²)^(5/6),   sigma_v = I V̄,
 
-    the von Kármán longitudinal gust spectrum ((m/s)²/Hz, :func:`von_karman_psd`),
+    the von Kármán longitudinal gust spectrum ((m/s)²/Hz, :func:`von_karman_psd`;
+    with ``spectrum = "kaimal"`` Kaimal's ``4 sigma_v² (L/V̄) / (1 + 6 f L/V̄)^(5/3)``,
+    :func:`kaimal_psd`, the wind-engineering standard's form, with its own ``phi``),
     and the mean force is ``ū = kappa E[V²] = kappa V̄² (1 + I²)``.  emcee samples
     ``ln kappa`` (its lognormal prior, as above), ``ln V̄``
     (``wind_mean_speed``, m/s), ``ln I`` (``wind_turbulence_intensity``) and
@@ -103,7 +105,11 @@ from .base import Phenomenon
 
 #: The von Kármán constant in ``1 + 70.8 (f L / V)²``: ``(2 pi a / L)²`` with ``a`` the Bessel scale of the autocorrelation.
 VK_CONSTANT = 70.8
-SPECTRA = ("free", "von_karman")
+#: Kaimal's constant in ``(1 + 6 f L / V)^(5/3)`` (IEC 61400-1's form, ``L`` the integral length scale).
+KAIMAL_CONSTANT = 6.0
+SPECTRA = ("free", "von_karman", "kaimal")
+#: The gust spectra with sampled wind parameters (``V̄``, ``I``, ``L``) through the drag linearisation.
+PARAMETRIC = ("von_karman", "kaimal")
 #: The von Kármán card's sampled wind parameters: card key -> unit.
 VK_KEYS = {
     "wind_mean_speed": "m/s",
@@ -127,8 +133,30 @@ def von_karman_psd(mean_speed: float, intensity: float, length_scale: float):
     return psd
 
 
-def log_linearised_force_psd(f, kappa, mean_speed, intensity, length_scale):
-    """``ln G_u(f)`` of the drag-linearised force ``u = kappa V²`` under von Kármán gusts.
+def kaimal_psd(mean_speed: float, intensity: float, length_scale: float):
+    """One-sided Kaimal PSD of the longitudinal gusts, (m/s)²/Hz (IEC 61400-1's form).
+
+    ``S(f) = 4 sigma² (L/V) / (1 + 6 f L / V)^(5/3)``, ``sigma = I V``: the same
+    variance, integral time scale ``L/V`` and ``f^(-5/3)`` inertial range as
+    :func:`von_karman_psd`, with a broader knee.
+    """
+    sigma2 = (intensity * mean_speed) ** 2
+    tl = length_scale / mean_speed
+
+    def psd(f):
+        f = np.asarray(f, dtype=float)
+        return 4 * sigma2 * tl / (1 + KAIMAL_CONSTANT * f * tl) ** (5 / 3)
+
+    return psd
+
+
+def gust_psd(kind: str, mean_speed: float, intensity: float, length_scale: float):
+    """The gust PSD of ``kind`` (``"von_karman"`` or ``"kaimal"``) as a function of ``f`` (Hz)."""
+    return (kaimal_psd if kind == "kaimal" else von_karman_psd)(mean_speed, intensity, length_scale)
+
+
+def log_linearised_force_psd(f, kappa, mean_speed, intensity, length_scale, kind: str = "von_karman"):
+    """``ln G_u(f)`` of the drag-linearised force ``u = kappa V²`` under von Kármán (or Kaimal) gusts.
 
     ``G_u(f) = (2 kappa V̄)² S_v(f)`` in (px/s²)²/Hz (``kappa`` in px/s² per
     (m/s)², ``V̄`` in m/s, ``L`` in m, ``f`` in Hz); broadcasts over arrays
@@ -138,14 +166,17 @@ def log_linearised_force_psd(f, kappa, mean_speed, intensity, length_scale):
     tl = np.asarray(length_scale, dtype=float) / np.asarray(mean_speed, dtype=float)
     log_level = (2 * np.log(2 * np.asarray(kappa) * mean_speed) + np.log(4.0) + 2 * np.log(np.asarray(intensity) * mean_speed)
                  + np.log(tl))
+    if kind == "kaimal":
+        return log_level - (5 / 3) * np.log1p(KAIMAL_CONSTANT * f * tl)
     return log_level - (5 / 6) * np.log1p(VK_CONSTANT * (f * tl) ** 2)
 
 
-def linearised_force_psd(kappa: float, mean_speed: float, intensity: float, length_scale: float):
+def linearised_force_psd(kappa: float, mean_speed: float, intensity: float, length_scale: float,
+                         kind: str = "von_karman"):
     """``G_u(f) = (2 kappa V̄)² S_v(f)``, (px/s²)²/Hz, as a function of ``f`` (Hz)."""
 
     def psd(f):
-        return np.exp(log_linearised_force_psd(f, kappa, mean_speed, intensity, length_scale))
+        return np.exp(log_linearised_force_psd(f, kappa, mean_speed, intensity, length_scale, kind))
 
     return psd
 
@@ -170,6 +201,52 @@ def _mean_variance_table():
         val, _ = integrate.quad(lambda s: (1 - s / s_max) * rho(s), 0.0, upper, limit=200)
         log_phi[i] = np.log(2 * val / s_max)
     return log_r, log_phi
+
+
+@functools.lru_cache(maxsize=1)
+def _kaimal_mean_variance_table():
+    """``(ln r, ln phi)`` for the Kaimal spectrum (see :func:`kaimal_mean_variance`)."""
+    from scipy import integrate
+
+    # phi(r) = ∫ s(x) sinc²(x r) dx, x = f L / V, s(x) = 4 / (1 + 6x)^(5/3) (unit integral);
+    # sinc²(z) = (1 - cos 2 pi z) / (2 pi² z²): below x0 as it stands, above as a smooth part
+    # minus a Fourier integral (QUADPACK's QAWF)
+    def s(x):
+        return 4.0 / (1.0 + KAIMAL_CONSTANT * x) ** (5 / 3)
+
+    # from r = 1e-4 up to 1e4 (within 0.1 % of the asymptote 2/r; beyond, the two parts cancel too finely)
+    log_r = np.linspace(np.log(1e-4), np.log(1e4), 161)
+    log_phi = np.empty_like(log_r)
+    for i, lr in enumerate(log_r):
+        r = np.exp(lr)
+        x0 = 1.0 / r
+        low, _ = integrate.quad(lambda x: s(x) * np.sinc(x * r) ** 2, 0.0, x0, limit=200)
+        smooth, _ = integrate.quad(lambda x: s(x) / (2 * np.pi**2 * r**2 * x**2), x0, np.inf, limit=200)
+        wave, _ = integrate.quad(lambda x: s(x) / (2 * np.pi**2 * r**2 * x**2), x0, np.inf, weight="cos",
+                                 wvar=2 * np.pi * r, limlst=200)
+        log_phi[i] = np.log(low + smooth - wave)
+    return log_r, log_phi
+
+
+def kaimal_mean_variance(r):
+    """Variance of the time average of a unit-variance Kaimal process over ``r = T V̄ / L`` length scales.
+
+    ``∫ S_v(f) sinc²(f T) df / sigma_v²`` (:func:`kaimal_psd`), tabulated once
+    and interpolated in log-log for ``1e-4 <= r <= 1e4``; beyond, its asymptotes
+    ``1 - c r^(2/3)`` (the inertial range) and ``2 / r`` (the same integral
+    time scale ``L / V̄`` as von Kármán's).
+    """
+    log_r, log_phi = _kaimal_mean_variance_table()
+    lr = np.log(np.asarray(r, dtype=float))
+    out = np.exp(np.where(lr > log_r[-1], np.log(2.0) - lr, np.interp(lr, log_r, log_phi)))
+    # below the table the f^(-5/3) tail gives 1 - phi proportional to r^(2/3)
+    short = 1.0 - (1.0 - np.exp(log_phi[0])) * np.exp((2 / 3) * (lr - log_r[0]))
+    return np.where(lr < log_r[0], short, out)
+
+
+def mean_variance(kind: str, r):
+    """:func:`von_karman_mean_variance` or :func:`kaimal_mean_variance`."""
+    return kaimal_mean_variance(r) if kind == "kaimal" else von_karman_mean_variance(r)
 
 
 def von_karman_mean_variance(r):
@@ -233,17 +310,17 @@ class WindPhenomenon(Phenomenon):
     def _validate_spectrum(self):
         spectrum = self.table.get("spectrum", "free")
         if spectrum not in SPECTRA:
-            raise VidaInputError(f"phenomenon.spectrum: 'free' or 'von_karman', got {spectrum!r}")
+            raise VidaInputError(f"phenomenon.spectrum: 'free', 'von_karman' or 'kaimal', got {spectrum!r}")
         self.spectrum = spectrum
         self.vk_priors = []
         if spectrum == "free":
             given = [k for k in VK_KEYS if k in self.table]
             if given:
-                raise VidaInputError(f"phenomenon.{given[0]}: only used with phenomenon.spectrum = 'von_karman'")
+                raise VidaInputError(f"phenomenon.{given[0]}: only used with phenomenon.spectrum = 'von_karman' or 'kaimal'")
             return
         for key, unit in VK_KEYS.items():
             if key not in self.table:
-                raise VidaInputError(f"phenomenon.spectrum = 'von_karman' needs a [phenomenon.{key}] prior ({unit})")
+                raise VidaInputError(f"phenomenon.spectrum = '{spectrum}' needs a [phenomenon.{key}] prior ({unit})")
             p = parse_prior(key, self.table[key], f"phenomenon.{key}")
             if not p.log_scale:
                 raise VidaInputError(f"phenomenon.{key}: a positive quantity; use a lognormal or loguniform prior")
@@ -266,7 +343,7 @@ class WindPhenomenon(Phenomenon):
         self.reference = self.options.get("reference_wind")
         rest_uncertain = rest.kind in ("normal", "offset") and rest.sd > 0
         names = []
-        if self.spectrum == "von_karman":
+        if self.spectrum in PARAMETRIC:
             names = ["log_kappa", *(f"log_{k}" for k in VK_KEYS)]
             if rest_uncertain:
                 names.append("x_rest")
@@ -293,7 +370,7 @@ class WindPhenomenon(Phenomenon):
         pri = []
         if "log_kappa" in self.extra_names:
             pri.append(self.kappa_prior)
-        if self.spectrum == "von_karman":
+        if self.spectrum in PARAMETRIC:
             pri += self.vk_priors
         if "x_rest" in self.extra_names:
             pri.append(Prior("x_rest", "normal", self._rest_base(), self.rest.sd))
@@ -314,13 +391,13 @@ class WindPhenomenon(Phenomenon):
 
     def log_gain(self, model, theta, omega=None):
         """``ln`` of ``(2 kappa V̄)² S_v(f)`` at the bins and at Nyquist (the knots multiply it), or none (free)."""
-        if self.spectrum != "von_karman":
+        if self.spectrum not in PARAMETRIC:
             return None, None
         theta = np.atleast_2d(theta)
         freq = model.spectrum.freq if omega is None else np.asarray(omega) / (2 * np.pi)
         kappa, vbar, ti, ls = (p[:, None] for p in self.wind_parameters(model, theta))
-        gain = log_linearised_force_psd(freq[None, :], kappa, vbar, ti, ls)
-        gain_nyq = log_linearised_force_psd(0.5 / model.dt, kappa, vbar, ti, ls)[:, 0]
+        gain = log_linearised_force_psd(freq[None, :], kappa, vbar, ti, ls, self.spectrum)
+        gain_nyq = log_linearised_force_psd(0.5 / model.dt, kappa, vbar, ti, ls, self.spectrum)[:, 0]
         return gain, gain_nyq
 
     def mean_position_terms(self, model, theta):
@@ -335,7 +412,7 @@ class WindPhenomenon(Phenomenon):
         omega0_2 = np.exp(2 * theta[:, 0])
         mean = self._x_rest(model, theta) + kappa * vbar**2 * (1 + ti**2) / omega0_2
         duration = model.n * model.dt
-        var_u_mean = (2 * kappa * vbar * ti * vbar) ** 2 * von_karman_mean_variance(duration * vbar / ls) * np.exp(theta[:, 3])
+        var_u_mean = (2 * kappa * vbar * ti * vbar) ** 2 * mean_variance(self.spectrum, duration * vbar / ls) * np.exp(theta[:, 3])
         var = var_u_mean / omega0_2**2 + np.exp(2 * theta[:, 2]) / model.n
         return mean, var
 
@@ -346,7 +423,7 @@ class WindPhenomenon(Phenomenon):
         the mean force is not a parameter (it follows from the data and the
         rest position), so the simulations use none.
         """
-        if self.spectrum != "von_karman":
+        if self.spectrum not in PARAMETRIC:
             return 0.0
         kappa, vbar, ti, _ = (float(v[0]) for v in self.wind_parameters(model, np.atleast_2d(theta)))
         return kappa * vbar**2 * (1 + ti**2)
@@ -367,7 +444,7 @@ class WindPhenomenon(Phenomenon):
     def extra_loglike(self, model, theta):
         theta = np.atleast_2d(theta)
         out = np.zeros(theta.shape[0])
-        if self.spectrum == "von_karman":
+        if self.spectrum in PARAMETRIC:
             mean, var = self.mean_position_terms(model, theta)
             with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
                 out = -0.5 * (model.spectrum.mean - mean) ** 2 / var - 0.5 * np.log(2 * np.pi * var)
@@ -391,7 +468,7 @@ class WindPhenomenon(Phenomenon):
         whitened periodogram's peak), ``V̄`` from the mean force; all clipped
         into the priors.  Only a start: the optimiser moves every coordinate.
         """
-        if self.spectrum != "von_karman":
+        if self.spectrum not in PARAMETRIC:
             return super().default_extra(model)
         if self._start is None:
             self._start = self._data_start(model)
@@ -423,7 +500,7 @@ class WindPhenomenon(Phenomenon):
             if np.count_nonzero(low) >= 3:
                 g_obs = 2 * model.n * model.dt * model.power[low] / transfer_power(model.omega[low], omega0, 0.1 * omega0)
                 g_unit = np.exp(log_linearised_force_psd(model.spectrum.freq[low], np.exp(log_kappa), np.exp(log_v), 1.0,
-                                                         np.exp(log_ls)))
+                                                         np.exp(log_ls), self.spectrum))
                 log_ti = inside(p_i, 0.5 * np.log(np.sum(g_obs) / np.sum(g_unit)))
         start = [log_kappa, log_v, log_ti, inside(p_l, log_ls)]
         if "x_rest" in self.extra_names:
@@ -453,7 +530,7 @@ class WindPhenomenon(Phenomenon):
         }
         coords = {"freq": (("freq",), freq[1:], {"units": "Hz"})}
         units = {"kappa": "px/s^2/(m/s)^2", "wind_speed_max": "m/s"}
-        if self.spectrum != "von_karman":
+        if self.spectrum not in PARAMETRIC:
             data["wind_mean_speed"] = (("draw",), mean_speed, {"units": "m/s"})
             data["wind_turbulence_intensity"] = (("draw",), ti, {"units": "1"})
             scalars = {
@@ -470,16 +547,16 @@ class WindPhenomenon(Phenomenon):
 
         _, vbar, ip, ls = self.wind_parameters(model, theta)
         correction = np.exp(theta[:, 3 : 3 + model.n_knots] @ interpolation_matrix(model.knots_hz, freq[1:]).T)
-        gust_model = np.exp(log_linearised_force_psd(freq[None, 1:], 1.0, vbar[:, None], ip[:, None], ls[:, None])
-                            - 2 * np.log(2 * vbar[:, None])) * correction
+        gust_model = np.exp(log_linearised_force_psd(freq[None, 1:], 1.0, vbar[:, None], ip[:, None], ls[:, None],
+                                                     self.spectrum) - 2 * np.log(2 * vbar[:, None])) * correction
         data.update({
             "wind_mean_speed": (("draw",), vbar, {"units": "m/s", "long_name": "mean speed of the wind process (sampled)"}),
-            "wind_turbulence_intensity": (("draw",), ip, {"units": "1", "long_name": "von Karman sigma_v / V (sampled)"}),
-            "wind_length_scale": (("draw",), ls, {"units": "m", "long_name": "von Karman length scale (sampled)"}),
+            "wind_turbulence_intensity": (("draw",), ip, {"units": "1", "long_name": f"{self.spectrum} sigma_v / V (sampled)"}),
+            "wind_length_scale": (("draw",), ls, {"units": "m", "long_name": f"{self.spectrum} length scale (sampled)"}),
             "wind_record_mean_speed": (("draw",), mean_speed, {"units": "m/s", "long_name": "mean of V(t) over the record"}),
             "wind_record_turbulence_intensity": (("draw",), ti, {"units": "1", "long_name": "std/mean of V(t) over the record"}),
             "gust_psd_model": (("draw", "freq"), gust_model,
-                               {"units": "(m/s)^2/Hz", "long_name": "fitted gust spectrum G_u / (2 kappa V)^2 (von Karman x correction)"}),
+                               {"units": "(m/s)^2/Hz", "long_name": f"fitted gust spectrum G_u / (2 kappa V)^2 ({self.spectrum} x correction)"}),
         })
         scalars = {
             "wind_record_mean_speed": mean_speed,
@@ -508,11 +585,12 @@ class WindPhenomenon(Phenomenon):
         if from_prior:
             kappa = float(np.exp(self.kappa_prior.sample(rng)))
         vbar, ti, ls = float(sim["mean_speed"]), float(sim["turbulence_intensity"]), float(sim["length_scale"])
-        if from_prior and self.spectrum == "von_karman":
+        if from_prior and self.spectrum in PARAMETRIC:
             vbar, ti, ls = (float(np.exp(p.sample(rng))) for p in self.vk_priors)
         if not (vbar > 0 and 0 < ti < 1 and ls > 0):
             raise VidaInputError("phenomenon.simulate: need mean_speed > 0, 0 < turbulence_intensity < 1, length_scale > 0")
-        psd = von_karman_psd(vbar, ti, ls)
+        # the card's own gust spectrum (the free card's simulations use von Kármán's)
+        psd = gust_psd(self.spectrum if self.spectrum in PARAMETRIC else "von_karman", vbar, ti, ls)
 
         def generator(m, h, rng):
             f = np.fft.rfftfreq(m, d=h)
@@ -531,7 +609,7 @@ class WindPhenomenon(Phenomenon):
             "wind_mean_speed": float(v.mean()),
             "wind_turbulence_intensity": float(v.std() / v.mean()),
         })
-        if self.spectrum == "von_karman":
+        if self.spectrum in PARAMETRIC:
             # this card estimates the process: its parameters are the truth, the record's statistics are extra
             rec.params.update({
                 "wind_mean_speed": vbar,
