@@ -9,7 +9,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 ORDER = ["track", "fit_likelihood", "fit_fit", "fit_scaling", "fit_accuracy", "phenomena_wind", "phenomena_wind_prior",
-         "phenomena_waves", "phenomena_cdip", "report", "synth",
+         "phenomena_waves", "phenomena_waves_prior", "phenomena_cdip", "report", "synth",
          "calibration", "calibration_runs", "demo"]
 TITLES = {
     "fit_likelihood": "Fit: likelihood cost against celerite2",
@@ -19,6 +19,7 @@ TITLES = {
     "phenomena_wind": "Phenomena: wind from simulated trees",
     "phenomena_wind_prior": "Phenomena: wind from simulated trees, wind scale from its prior",
     "phenomena_waves": "Phenomena: waves from simulated boats",
+    "phenomena_waves_prior": "Phenomena: waves from simulated boats, hull and sea state from their priors",
     "phenomena_cdip": "Phenomena: real waves (CDIP 067) through a simulated ship",
     "synth": "Synthesis",
 }

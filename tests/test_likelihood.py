@@ -351,25 +351,65 @@ def test_curvature_adjustment_gives_the_godambe_information():
     rng = np.random.default_rng(1)
     m, d = 300, 5
     G = rng.standard_normal((m, d))
-    G[:, 4] = 0.0  # a coordinate the record says nothing about
+    G[:, 4] = 0.0  # a coordinate the record says nothing about (and a flat prior)
     lag = np.abs(np.subtract.outer(np.arange(m), np.arange(m)))
     R = np.where(lag == 0, 1.0, 0.4 * np.exp(-lag / 4.0))
     w = 1.0 / R.sum(axis=1)
-    C, ratios = curvature_adjustment(G, w, R, max_ratio=100.0)
+    flat = np.zeros((d, d))
+    C, ratios = curvature_adjustment(G, w, R, flat, max_ratio=100.0)
     H = G.T @ (w[:, None] * G)
     J = (w[:, None] * G).T @ R @ (w[:, None] * G)
     informed = slice(0, 4)
     godambe = H[informed, informed] @ np.linalg.solve(J[informed, informed], H[informed, informed])
-    assert np.allclose((C.T @ H @ C)[informed, informed], godambe, rtol=1e-8)
+    assert np.allclose((C.T @ H @ C)[informed, informed], godambe, rtol=1e-6)
     assert np.allclose(C[4], np.eye(d)[4]) and np.allclose(C[:, 4], np.eye(d)[:, 4])
     # g changing sign from bin to bin inside correlated blocks: the weights left every direction too wide
     assert len(ratios) == 4 and np.all(ratios > 1)
     # independent bins: nothing to adjust
-    C0, r0 = curvature_adjustment(G, None, np.eye(m))
+    C0, r0 = curvature_adjustment(G, None, np.eye(m), flat)
     assert np.allclose(C0, np.eye(d)) and np.allclose(r0, 1.0)
-    # the ratios are clipped at CURVATURE_MAX_RATIO (a factor 2 on the sd)
-    C2, r2 = curvature_adjustment(G, None, np.eye(m) * 0.01, max_ratio=4.0)
+    # the ratios are clipped at max_ratio (a factor 2 on the sd)
+    C2, r2 = curvature_adjustment(G, None, np.eye(m) * 0.01, flat, max_ratio=4.0)
     assert np.allclose(r2, 100.0) and np.allclose((C2.T @ (G.T @ G) @ C2)[informed, informed], 4 * (G.T @ G)[informed, informed])
+    # a direction the record barely informs (its prior holds 99.9 % of the precision) is left alone and is
+    # not mixed into the others, however much sharper they are
+    Gs = G.copy()
+    Gs[:, 0] *= 1e3
+    Gs[:, 3] *= 1e-3
+    prior = np.diag([0.0, 0.0, 0.0, 1e3 * np.sum(w * Gs[:, 3] ** 2), 1.0])
+    C3, r3 = curvature_adjustment(Gs, w, R, prior, max_ratio=100.0)
+    H3 = Gs.T @ (w[:, None] * Gs)
+    sd = np.sqrt(np.diag(np.linalg.pinv(H3 + prior)))
+    scaled = (C3 - np.eye(d)) * sd[None, :] / sd[:, None]  # a one-sd move's effect, in sd of the argument
+    assert len(r3) == 3 and np.abs(scaled[3]).max() < 0.01 and np.abs(scaled[:, 3]).max() < 0.01, scaled
+    J3 = (w[:, None] * Gs).T @ R @ (w[:, None] * Gs)
+    top = slice(0, 3)
+    assert np.allclose((C3.T @ H3 @ C3)[top, top], H3[top, top] @ np.linalg.solve(J3[top, top], H3[top, top]), rtol=1e-4)
+
+
+def test_sandwich_draw_map_gives_the_draws_the_godambe_spread():
+    from vida_bayes.fit.likelihood import sandwich_draw_map
+
+    rng = np.random.default_rng(3)
+    m, d = 300, 4
+    G = rng.standard_normal((m, d))
+    lag = np.abs(np.subtract.outer(np.arange(m), np.arange(m)))
+    R = np.where(lag == 0, 1.0, 0.4 * np.exp(-lag / 4.0))
+    w = 1.0 / R.sum(axis=1)
+    P = np.diag([0.0, 0.0, 5.0, 50.0])  # flat priors on two coordinates, informative on two
+    H = G.T @ (w[:, None] * G)
+    J = (w[:, None] * G).T @ R @ (w[:, None] * G)
+    Om, ratios = sandwich_draw_map(G, w, R, P, min_share=0.0, max_ratio=100.0)
+    assert np.all(ratios > 1)
+    target = np.linalg.inv(P + H @ np.linalg.solve(J, H))
+    assert np.allclose(Om @ np.linalg.inv(H + P) @ Om.T, target, rtol=1e-6, atol=1e-12)
+    # draws of the unadjusted Gaussian posterior, mapped about their mean: the target's covariance
+    draws = rng.multivariate_normal(np.zeros(d), np.linalg.inv(H + P), size=20000)
+    mapped = draws.mean(axis=0) + (draws - draws.mean(axis=0)) @ Om.T
+    assert np.allclose(np.cov(mapped.T), target, rtol=0.05, atol=0.02 * np.sqrt(np.outer(np.diag(target), np.diag(target))).max())
+    # independent bins: the identity
+    Om0, _ = sandwich_draw_map(G, None, np.eye(m), P)
+    assert np.allclose(Om0, np.eye(d))
 
 
 def test_model_reads_the_whittle_terms_through_the_adjustment(generic_card):

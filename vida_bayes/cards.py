@@ -25,9 +25,10 @@ LIKELIHOODS = ("tapered_whittle", "debiased_whittle", "auto")
 #: ``correlation``: each bin's Whittle term weighted by the inverse row sum of the bins' correlation at
 #: the mode (:func:`vida_bayes.fit.likelihood.bin_correlation_weights`); implies the debiased likelihood.
 BIN_WEIGHTS = ("none", "correlation")
-#: ``godambe``: the Whittle terms get the curvature of their estimator's sampling spread (see
-#: :func:`vida_bayes.fit.likelihood.curvature_adjustment`)
-CURVATURES = ("none", "godambe")
+#: ``sandwich``: the posterior draws get the Godambe spread of the Whittle estimator, by a linear map
+#: about their mean (:func:`vida_bayes.fit.likelihood.sandwich_draw_map`); ``godambe``: the same
+#: curvature inside the likelihood (:func:`vida_bayes.fit.likelihood.curvature_adjustment`; mixes worse)
+CURVATURES = ("none", "sandwich", "godambe")
 _TOP_KEYS = {"card", "prior", "force_spectrum", "rest", "sampler", "simulate", "phenomenon", "likelihood"}
 _CARD_KEYS = {"name", "description", "signal", "signal_units"}
 _PRIOR_KEYS = {"omega0", "zeta", "gamma", "sigma_noise"}

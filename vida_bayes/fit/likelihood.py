@@ -546,14 +546,14 @@ def bin_correlation_weights(corr) -> np.ndarray:
     return 1.0 / np.asarray(corr).sum(axis=1)
 
 
-#: Informed directions of the Whittle sensitivity: eigenvalues above this fraction of the largest.
-CURVATURE_REL_TOL = 1e-6
+#: A direction is adjusted only where the record gives at least this share of the posterior precision.
+CURVATURE_MIN_SHARE = 0.1
 #: Largest change of information the curvature adjustment may make in one direction (a factor on
 #: the precision, so the posterior sd changes by at most its square root, 2).
 CURVATURE_MAX_RATIO = 4.0
 
 
-def curvature_adjustment(jacobian, weights, corr, rel_tol: float = CURVATURE_REL_TOL,
+def curvature_adjustment(jacobian, weights, corr, prior_precision, min_share: float = CURVATURE_MIN_SHARE,
                          max_ratio: float = CURVATURE_MAX_RATIO):
     """The linear map that gives a composite Whittle likelihood its Godambe curvature.
 
@@ -569,6 +569,14 @@ def curvature_adjustment(jacobian, weights, corr, rel_tol: float = CURVATURE_REL
     ``l(theta_hat + C (theta - theta_hat))`` has curvature ``C' H C = H J^-1 H``
     (the Godambe information), so its posterior has the estimator's spread.
 
+    The map is built in coordinates whitened by the posterior precision
+    ``Q = H + prior_precision`` (``Q = L L'``, ``z = L' (theta - theta_hat)``),
+    and only in the directions where the record gives at least ``min_share``
+    of ``Q`` (eigenvalues of ``L^-1 H L^-T``, which lie in [0, 1]).  Elsewhere
+    the prior rules, and ``C`` is the identity.  In raw coordinates, directions
+    that ``H`` knows 10⁵ times better than others would be mixed by factors
+    of hundreds, far outside the range where the quadratic picture holds.
+
     Parameters
     ----------
     jacobian : ndarray, shape (M, D)
@@ -577,40 +585,95 @@ def curvature_adjustment(jacobian, weights, corr, rel_tol: float = CURVATURE_REL
         The Whittle terms' weights (``None``: all 1).
     corr : ndarray, shape (M, M)
         Correlation of the periodogram's bins (:func:`bin_correlation`).
-    rel_tol : float
-        Directions with ``H``'s eigenvalue below ``rel_tol`` times its largest
-        carry no information from the record and are left alone (``C`` is the
-        identity there).
+    prior_precision : ndarray, shape (D, D)
+        Minus the log prior's Hessian at ``theta_hat`` (zeros where it is flat).
+    min_share : float
+        Directions where the record's share of the posterior precision is below this are left alone.
     max_ratio : float
-        The information ratios (eigenvalues of ``H^1/2 J^-1 H^1/2``) are
-        clipped to ``[1/max_ratio, max_ratio]``.
+        The information ratios (eigenvalues of ``H^1/2 J^-1 H^1/2`` in the
+        adjusted subspace) are clipped to ``[1/max_ratio, max_ratio]``.
 
     Returns
     -------
     C : ndarray, shape (D, D)
     ratios : ndarray
-        The information ratios before clipping, one per informed direction
+        The information ratios before clipping, one per adjusted direction
         (1: the likelihood was right there; above 1: it was too wide).
     """
+    W = _whitened_godambe(jacobian, weights, corr, prior_precision, min_share, max_ratio)
+    D = W["L"].shape[0]
+    if W["U"] is None:
+        return np.eye(D), np.ones(0)
+    U, root, V, clipped = W["U"], W["root"], W["V"], W["clipped"]
+    # C_r = H^-1/2 V sqrt(mu) V' H^1/2: C_r' H C_r = H^1/2 M H^1/2 = H J^-1 H
+    Cr = (V * np.sqrt(clipped)) @ V.T
+    Cr = (Cr / root[:, None]) * root[None, :]
+    Cz = np.eye(D) + U @ (Cr - np.eye(len(root))) @ U.T
+    # theta - theta_hat = L^-T z
+    return W["Li"].T @ Cz @ W["L"].T, W["mu"]
+
+
+def _whitened_godambe(jacobian, weights, corr, prior_precision, min_share, max_ratio) -> dict:
+    """The pieces both adjustments share: ``Q = L L'``, the adjusted subspace ``U`` of ``L^-1 H L^-T`` (its
+    eigenvalues ``share``), and the eigen-decomposition ``V mu V'`` of ``H^1/2 J^-1 H^1/2`` there."""
     G = np.asarray(jacobian, dtype=float)
+    D = G.shape[1]
     w = np.ones(G.shape[0]) if weights is None else np.asarray(weights, dtype=float)
     WG = w[:, None] * G
     H = G.T @ WG
     J = WG.T @ (np.asarray(corr, dtype=float) @ WG)
-    h, U = np.linalg.eigh(0.5 * (H + H.T))
-    keep = h > rel_tol * max(h.max(), 0.0)
-    D = G.shape[1]
+    Q = H + np.asarray(prior_precision, dtype=float)
+    Q = 0.5 * (Q + Q.T) + 1e-10 * max(np.trace(Q) / D, 1e-300) * np.eye(D)  # a flat, unseen direction
+    L = np.linalg.cholesky(Q)
+    Li = np.linalg.inv(L)
+    Hz = Li @ H @ Li.T
+    Jz = Li @ J @ Li.T
+    share, U = np.linalg.eigh(0.5 * (Hz + Hz.T))
+    keep = share > min_share
+    out = {"L": L, "Li": Li, "U": None, "mu": np.ones(0)}
     if not np.any(keep):
-        return np.eye(D), np.ones(0)
-    U, h = U[:, keep], h[keep]
-    root = np.sqrt(h)
-    Jr = U.T @ J @ U
-    # H^1/2 J^-1 H^1/2 in the informed subspace, symmetric
+        return out
+    U, share = U[:, keep], share[keep]
+    root = np.sqrt(share)
+    Jr = U.T @ Jz @ U
+    # H^1/2 J^-1 H^1/2 in the adjusted subspace, symmetric
     M = root[:, None] * np.linalg.solve(0.5 * (Jr + Jr.T), np.diag(root))
     mu, V = np.linalg.eigh(0.5 * (M + M.T))
-    clipped = np.clip(mu, 1.0 / max_ratio, max_ratio)
-    # C_r = H^-1/2 V sqrt(mu) V' H^1/2: C_r' H C_r = H^1/2 M H^1/2 = H J^-1 H
-    Cr = (V * np.sqrt(clipped)) @ V.T
-    Cr = (Cr / root[:, None]) * root[None, :]
-    C = np.eye(D) + U @ (Cr - np.eye(len(h))) @ U.T
-    return C, mu
+    out.update(U=U, share=share, root=root, V=V, mu=mu, clipped=np.clip(mu, 1.0 / max_ratio, max_ratio))
+    return out
+
+
+def sandwich_draw_map(jacobian, weights, corr, prior_precision, min_share: float = CURVATURE_MIN_SHARE,
+                      max_ratio: float = CURVATURE_MAX_RATIO):
+    """The linear map of posterior draws that gives them the Godambe spread (the open-faced sandwich).
+
+    The same correction as :func:`curvature_adjustment`, applied to the draws
+    of the unadjusted (weighted) posterior instead of inside the likelihood
+    (Shaby 2014): ``theta -> mean + Omega (theta - mean)``.  In the
+    coordinates whitened by ``Q = H + prior_precision`` the posterior
+    precision ``I`` becomes ``I + U (H_adj - diag(share)) U'`` with
+    ``H_adj = H^1/2 V mu V' H^1/2`` (the Godambe information in the adjusted
+    subspace), and ``Omega_z`` is its inverse square root, so the draws'
+    covariance goes from ``Q^-1`` to ``(prior_precision + H J^-1 H)^-1``.  The
+    sampler keeps the unadjusted posterior's geometry (measured: reading the
+    likelihood through ``C`` instead left a boat's damping with 4 times the
+    autocorrelation time).  Only narrowing is applied (``mu`` below 1 is
+    taken as 1), so the draws only move towards the mean.
+
+    Returns
+    -------
+    Omega : ndarray, shape (D, D)
+    ratios : ndarray
+        The information ratios before clipping, one per adjusted direction.
+    """
+    W = _whitened_godambe(jacobian, weights, corr, prior_precision, min_share, max_ratio)
+    D = W["L"].shape[0]
+    if W["U"] is None:
+        return np.eye(D), np.ones(0)
+    U, root, V = W["U"], W["root"], W["V"]
+    narrow = np.clip(W["mu"], 1.0, max_ratio)
+    h_adj = (root[:, None] * ((V * narrow) @ V.T)) * root[None, :]
+    Qz = np.eye(D) + U @ (h_adj - np.diag(W["share"])) @ U.T
+    e, E = np.linalg.eigh(0.5 * (Qz + Qz.T))
+    Oz = (E / np.sqrt(e)) @ E.T
+    return W["Li"].T @ Oz @ W["L"].T, W["mu"]

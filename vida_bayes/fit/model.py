@@ -229,6 +229,34 @@ class OscillatorModel:
             log_lam = np.log(self._debiased_expected(shifted))
         return ((log_lam[: self.ndim] - log_lam[self.ndim :]) / (2 * step)).T
 
+    def prior_precision(self, theta, step: float = 1e-4) -> np.ndarray:
+        """Minus the log prior's Hessian at ``theta`` (D,), by central differences; 0 where it is not finite."""
+        theta = np.asarray(theta, dtype=float)
+        eye = step * np.eye(self.ndim)
+        i, j = np.triu_indices(self.ndim)
+        rows = [theta + eye[i] + eye[j], theta + eye[i] - eye[j], theta - eye[i] + eye[j], theta - eye[i] - eye[j]]
+        lp = self.log_prior(np.concatenate(rows)).reshape(4, -1)
+        with np.errstate(invalid="ignore"):
+            h = -(lp[0] - lp[1] - lp[2] + lp[3]) / (4 * step * step)
+        P = np.zeros((self.ndim, self.ndim))
+        P[i, j] = np.where(np.isfinite(h), h, 0.0)
+        P[j, i] = P[i, j]
+        return P
+
+    def _godambe_inputs(self, theta):
+        self.use_debiased()
+        theta = np.asarray(theta, dtype=float)
+        corr = getattr(self, "_bin_corr", None)
+        if corr is None:
+            corr = self.bin_correlation(theta)
+        return self.log_expected_jacobian(theta), self.debiased.bin_weights, corr, self.prior_precision(theta)
+
+    def sandwich_map(self, theta):
+        """``(Omega, ratios)`` of :func:`~vida_bayes.fit.likelihood.sandwich_draw_map` at ``theta`` (the mode)."""
+        from .likelihood import sandwich_draw_map
+
+        return sandwich_draw_map(*self._godambe_inputs(theta))
+
     def use_curvature_adjustment(self, theta) -> np.ndarray:
         """Give the Whittle terms the Godambe curvature about ``theta`` (the mode); returns the information ratios.
 
@@ -237,12 +265,8 @@ class OscillatorModel:
         """
         from .likelihood import curvature_adjustment
 
-        self.use_debiased()
         theta = np.asarray(theta, dtype=float)
-        corr = getattr(self, "_bin_corr", None)
-        if corr is None:
-            corr = self.bin_correlation(theta)
-        C, ratios = curvature_adjustment(self.log_expected_jacobian(theta), self.debiased.bin_weights, corr)
+        C, ratios = curvature_adjustment(*self._godambe_inputs(theta))
         self.curvature = (theta.copy(), C)
         self.likelihood_kind += ", Godambe curvature"
         return ratios

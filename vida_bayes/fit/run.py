@@ -331,6 +331,9 @@ def fit_signal(
             result.curvature_ratios = model.use_curvature_adjustment(best)
             best, best_lp, more = find_map(model, [best])
             all_results = all_results + more
+        sandwich = None
+        if card.curvature_adjustment == "sandwich":
+            sandwich, result.curvature_ratios = model.sandwich_map(best)
         result.map_theta, result.map_log_prob, result.n_starts = best, best_lp, len(all_results)
         cov = laplace_covariance(model, best)
         p0 = initial_ball(model, best, cov, settings.n_walkers, rng)
@@ -362,6 +365,11 @@ def fit_signal(
     sl = slice(run.burn_in, None, run.thin)
     theta = np.swapaxes(run.chain[sl][:, good], 0, 1)  # (chains, draws, D)
     lp = np.swapaxes(run.log_prob[sl][:, good], 0, 1)
+    if sandwich is not None:
+        # the open-faced sandwich: the draws' spread becomes the Whittle estimator's (lp stays the
+        # unadjusted posterior's)
+        center = theta.reshape(-1, theta.shape[-1]).mean(axis=0)
+        theta = center + (theta - center) @ sandwich.T
     result.theta, result.lp = theta, lp
     result.walkers_used, result.walkers_excluded = good, stuck
     n_chain, n_draw = theta.shape[:2]
