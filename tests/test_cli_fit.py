@@ -109,7 +109,8 @@ def test_bad_inputs(sim_dir, tmp_path, capsys):
     _bad(capsys, ["fit", str(good), "--model", str(tmp_path / "improper.toml"), "--out", str(out)], out, "improper")
     (tmp_path / "screen.toml").write_text(base.replace("screen_draws = 0 ", "screen_draws = -5 "))
     _bad(capsys, ["fit", str(good), "--model", str(tmp_path / "screen.toml"), "--out", str(out)], out, "sampler.screen_draws")
-    (tmp_path / "curv.toml").write_text(base.replace("[likelihood]\n", '[likelihood]\ncurvature_adjustment = "sandwich"\n'))
+    assert 'curvature_adjustment = "none"' in base
+    (tmp_path / "curv.toml").write_text(base.replace('curvature_adjustment = "none"', 'curvature_adjustment = "sandwhich"'))
     _bad(capsys, ["fit", str(good), "--model", str(tmp_path / "curv.toml"), "--out", str(out)], out,
          "likelihood.curvature_adjustment")
     _bad(capsys, ["fit", str(good), "--model", "no_such_card", "--out", str(out)], out, "not found")
