@@ -233,9 +233,12 @@ def _curvature_summary(result):
     if r is None:
         return None
     r = np.asarray(r, dtype=float)
-    return {"informed_directions": int(r.size), "ratio_min": float(r.min()) if r.size else 1.0,
+    kind = result.model.card.curvature_adjustment
+    # the sandwich map only narrows: a ratio below 1 is applied as 1
+    low = 1.0 if kind == "sandwich" else 1 / CURVATURE_MAX_RATIO
+    return {"kind": kind, "informed_directions": int(r.size), "ratio_min": float(r.min()) if r.size else 1.0,
             "ratio_max": float(r.max()) if r.size else 1.0,
-            "clipped": int(np.sum((r < 1 / CURVATURE_MAX_RATIO) | (r > CURVATURE_MAX_RATIO)))}
+            "clipped": int(np.sum((r < low) | (r > CURVATURE_MAX_RATIO)))}
 
 
 def _moves_text(run) -> str:
