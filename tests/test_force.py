@@ -156,3 +156,22 @@ def test_auto_falls_back_to_the_circular_filter_for_long_records(monkeypatch):
     assert np.array_equal(F.force_draws(m, theta, rng=1), F.force_draws(m, theta, rng=1, method="circular"))
     with pytest.raises(ValueError):
         F.force_draws(m, theta, method="dense")
+
+
+def test_exact_draws_chunk_within_the_memory_budget(monkeypatch):
+    """A draw whose covariance decays slowly needs a long fine grid: it must not set the grid of a chunk
+    sized for short ones (measured: 200 draws x 4.2 M points, 6 GiB per array, killed a fit)."""
+    r, m, theta = _model(5.0, 0.5, white_psd(100.0), 60, 0.02, seed=1)
+    draws = np.repeat(theta, 60, axis=0)
+    draws[-1, 1] = np.log(1e-9)  # one nearly undamped draw: L = MAX_PERIOD
+    seen = []
+
+    def fake_chunk(model, th, latent, y, L, rng, mean_only):
+        seen.append((len(th), L))
+        return np.zeros((len(th), model.n))
+
+    monkeypatch.setattr(F, "_exact_chunk", fake_chunk)
+    F._exact_draws(m, draws, None, np.random.default_rng(0), True)
+    assert sum(k for k, _ in seen) == 60
+    assert all(k * L <= F._CHUNK_ELEMENTS or k == 1 for k, L in seen), seen
+    assert seen[-1] == (1, F.MAX_PERIOD)

@@ -258,10 +258,12 @@ def _exact_draws(model, theta, latent, rng, mean_only):
     out = np.empty((theta.shape[0], n))
     order = np.argsort(Ls, kind="stable")
     start = 0
+    sorted_L = Ls[order]
     while start < len(order):
-        L = Ls[order[start]]
-        # draws with similar L together; the largest L of a chunk sets its grid
-        size = max(1, _CHUNK_ELEMENTS // L)
+        # draws with similar L together; the largest L of a chunk sets its grid, so a chunk of k
+        # draws (L ascending) costs k * L[start + k - 1] elements: the most that fit the budget
+        k = np.arange(1, len(order) - start + 1)
+        size = max(1, int(np.count_nonzero(k * sorted_L[start:] <= _CHUNK_ELEMENTS)))
         idx = order[start : start + size]
         L = int(Ls[idx].max())
         out[idx] = _exact_chunk(model, theta[idx], latent, y, L, rng, mean_only)
