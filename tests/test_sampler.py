@@ -173,3 +173,25 @@ def test_sampling_in_floor_coordinates_keeps_the_target(broken):
     worst = max(err.max(), sd_err.max())
     # measured over seeds 3-6: 0.006-0.014 sd (or log-sd) for the map, 0.10-0.12 for the broken one
     assert (worst < 0.05) != broken, (err, sd_err)
+
+
+def test_find_map_reaches_the_mode_of_a_large_log_posterior_near_its_support_edge():
+    """A boat's log posterior is ~1.7e4 nats (an angle in rad) and its prior is bounded. L-BFGS-B's first
+    step is one unit long; it left the support, the wall of 1e300 shrank the line search to nothing, and
+    the relative-reduction test (2.2e-9 of |f|: 4e-5 nats) stopped the run at its start, 16 nats below
+    the mode (sailboat_roll calibration simulation 19)."""
+    from vida_bayes.fit.sampler import find_map
+
+    mode = np.array([0.2, -0.1, 0.3])
+    sd = np.array([0.02, 0.05, 0.1])
+
+    def log_prob(x):
+        x = np.atleast_2d(x)
+        lp = 17000.0 - 0.5 * np.sum(((x - mode) / sd) ** 2, axis=1)
+        return np.where(np.all(np.abs(x) < 0.5, axis=1), lp, -np.inf)
+
+    start = np.array([0.0, 0.1, 0.0])
+    assert log_prob(start)[0] < 17000.0 - 50  # far below the mode
+    best, best_lp, _ = find_map(log_prob, [start])
+    assert np.allclose(best, mode, atol=1e-4), best
+    assert best_lp == pytest.approx(17000.0, abs=1e-6)

@@ -67,8 +67,12 @@ class SamplerRun:
     floor_coordinates: bool = False
 
 
-def _objective(fn):
-    """``-log_prob`` and its central-difference gradient, from one vectorised call."""
+#: the optimiser's objective outside the prior's support (nats above the start)
+OUTSIDE_SUPPORT_NATS = 1e3
+
+
+def _objective(fn, offset: float = 0.0):
+    """``offset - log_prob`` and its central-difference gradient, from one vectorised call."""
 
     def f(z):
         d = len(z)
@@ -79,10 +83,12 @@ def _objective(fn):
         pts[d + 1 :][np.arange(d), np.arange(d)] -= h
         v = fn(pts)
         if not np.isfinite(v[0]):
-            return 1e300, np.zeros(d)
+            # outside the prior's support: a finite wall above the start, so that the line search's
+            # interpolation shortens the step (from 1e300 it shrank to nothing and stopped at the start)
+            return OUTSIDE_SUPPORT_NATS, np.zeros(d)
         grad = (v[1 : d + 1] - v[d + 1 :]) / (2 * h)
         grad = np.where(np.isfinite(grad), grad, 0.0)
-        return -v[0], -grad
+        return offset - v[0], -grad
 
     return f
 
@@ -91,17 +97,22 @@ def find_map(log_prob, starts, bounds=None, maxiter: int = 500):
     """Maximise ``log_prob`` from each start; return ``(best_theta, best_value, all_results)``.
 
     L-BFGS-B with gradients from one vectorised batch of central differences.
+    The objective is the log posterior's rise above its value at the start:
+    L-BFGS-B stops when a step lowers ``f`` by less than ``2.2e-9 max(|f|, 1)``,
+    and with ``|log p|`` ~ 1e4 (an angle in rad) that tolerance, 4e-5 nats, ended
+    runs after one step, tens of nats below the mode.
     """
     results = []
-    f = _objective(log_prob)
     for x0 in starts:
         x0 = np.asarray(x0, dtype=float)
-        if not np.isfinite(log_prob(x0[None, :])[0]):
+        lp0 = float(log_prob(x0[None, :])[0])
+        if not np.isfinite(lp0):
             continue
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            res = optimize.minimize(f, x0, jac=True, method="L-BFGS-B", bounds=bounds, options={"maxiter": maxiter})
-        results.append((float(-res.fun), res.x))
+            res = optimize.minimize(_objective(log_prob, lp0), x0, jac=True, method="L-BFGS-B", bounds=bounds,
+                                    options={"maxiter": maxiter})
+        results.append((lp0 - float(res.fun), res.x))
     if not results:
         raise RuntimeError("no finite starting point for the optimiser")
     results.sort(key=lambda r: -r[0])
