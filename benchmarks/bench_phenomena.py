@@ -1,8 +1,9 @@
 """Phenomena benchmarks (issue 4): coverage on simulated trees and boats, and a real wave record.
 
-    python benchmarks/bench_phenomena.py [--wind-sims 40] [--wave-sims 40] [--from-prior] [--cdip]
+    python benchmarks/bench_phenomena.py [--wind-sims 40] [--wave-sims 40] [--from-prior] [--cdip] [--jobs J]
 
-Writes reports/bench_phenomena_<part>.md (wind, wind_prior, waves, waves_prior, cdip).
+Writes reports/bench_phenomena_<part>.md (wind, wind_prior, waves, waves_prior, cdip).  ``--jobs``
+runs the boats J at a time (processes).
 With ``--from-prior`` the scale the data cannot fix (wind: kappa; waves: the
 hull, and the sea state) is drawn from the card's priors, so 90 % intervals
 should cover 90 % of the time; without it the truth sits at the priors'
@@ -58,35 +59,45 @@ def wind(n_sims: int, tmp: Path, from_prior: bool = False):
     return rows
 
 
-def waves(n_sims: int, tmp: Path, from_prior: bool = False):
-    rows = []
-    for i in range(n_sims):
-        d = tmp / f"wave{i}"
-        _run(["simulate", "--model", "sailboat_pitch", "--duration", "120", "--fps", "10", "--seed", str(2000 + i),
-              "--out", str(d / "sim")] + (["--from-prior"] if from_prior else []))
-        truth = json.loads((d / "sim" / "truth.json").read_text())["parameters"]
-        _run(["fit", str(d / "sim" / "tracks.csv"), "--model", "sailboat_pitch", "--seed", str(i), "--no-progress",
-              "--out", str(d / "fit")])
-        s = json.loads((d / "fit" / "summary.json").read_text())
-        lo_f, hi_f = s["phenomenon"]["visible_band_hz"]
-        eta = np.loadtxt(d / "sim" / "truth_force.csv", delimiter=",", skiprows=1)[:, 4]
-        E = np.fft.rfft(eta)
-        f = np.fft.rfftfreq(len(eta), 0.1)
-        E[(f < lo_f) | (f > hi_f)] = 0
-        hs_vis = 4 * np.fft.irfft(E, n=len(eta)).std()
-        p = s["parameters"]
+def _wave_sim(i: int, tmp: Path, from_prior: bool) -> dict:
+    """Simulate boat ``i`` (seed 2000 + i), fit it as users do, and say what its intervals cover."""
+    d = tmp / f"wave{i}"
+    _run(["simulate", "--model", "sailboat_pitch", "--duration", "120", "--fps", "10", "--seed", str(2000 + i),
+          "--out", str(d / "sim")] + (["--from-prior"] if from_prior else []))
+    truth = json.loads((d / "sim" / "truth.json").read_text())["parameters"]
+    t0 = time.perf_counter()
+    _run(["fit", str(d / "sim" / "tracks.csv"), "--model", "sailboat_pitch", "--seed", str(i), "--no-progress",
+          "--out", str(d / "fit")])
+    s = json.loads((d / "fit" / "summary.json").read_text())
+    lo_f, hi_f = s["phenomenon"]["visible_band_hz"]
+    eta = np.loadtxt(d / "sim" / "truth_force.csv", delimiter=",", skiprows=1)[:, 4]
+    E = np.fft.rfft(eta)
+    f = np.fft.rfftfreq(len(eta), 0.1)
+    E[(f < lo_f) | (f > hi_f)] = 0
+    hs_vis = 4 * np.fft.irfft(E, n=len(eta)).std()
+    p = s["parameters"]
 
-        def inside(name, value):
-            return bool(p[name]["q05"] <= value <= p[name]["q95"])
+    def inside(name, value):
+        return bool(p[name]["q05"] <= value <= p[name]["q95"])
 
-        rows.append({"covered_visible": inside("wave_height_significant", hs_vis),
-                     "covered_jonswap_hs": inside("jonswap_hs", truth["jonswap_hs"]),
-                     "covered_jonswap_tp": inside("jonswap_tp", truth["jonswap_tp"]),
-                     "covered_period_peak": inside("wave_period_peak", truth["wave_period_peak"]),
-                     "omega0_covered": inside("omega0", truth["omega0"]),
-                     "rel_width": (p["wave_height_significant"]["q95"] - p["wave_height_significant"]["q05"]) / hs_vis})
-        print(f"wave {i + 1}/{n_sims}", rows[-1], file=sys.stderr)
-    return rows
+    row = {"covered_visible": inside("wave_height_significant", hs_vis),
+           "covered_jonswap_hs": inside("jonswap_hs", truth["jonswap_hs"]),
+           "covered_jonswap_tp": inside("jonswap_tp", truth["jonswap_tp"]),
+           "covered_period_peak": inside("wave_period_peak", truth["wave_period_peak"]),
+           "omega0_covered": inside("omega0", truth["omega0"]),
+           "rel_width": (p["wave_height_significant"]["q95"] - p["wave_height_significant"]["q05"]) / hs_vis,
+           "fit_s": time.perf_counter() - t0}
+    print(f"wave {i + 1}", row, file=sys.stderr, flush=True)
+    return row
+
+
+def waves(n_sims: int, tmp: Path, from_prior: bool = False, jobs: int = 1):
+    if jobs <= 1:
+        return [_wave_sim(i, tmp, from_prior) for i in range(n_sims)]
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(jobs) as pool:  # one simulation per worker; seeds per simulation, not per worker
+        return list(pool.map(_wave_sim, range(n_sims), [tmp] * n_sims, [from_prior] * n_sims))
 
 
 SHIP = """
@@ -262,7 +273,7 @@ def main():
             f"range {min(r['inside_band'] for r in w):.2f}–{max(r['inside_band'] for r in w):.2f})."])
     if n_wave:
         from_prior = "--from-prior" in args
-        v = waves(n_wave, tmp, from_prior)
+        v = waves(n_wave, tmp, from_prior, int(args[args.index("--jobs") + 1]) if "--jobs" in args else 1)
         design = ("the hull and the sea state (H_s, T_p) drawn from the card's priors for each simulation" if from_prior
                   else "JONSWAP H_s = 1 m, T_p = 6 s and the hull at its priors' medians, so coverage above nominal is "
                        "expected")
@@ -276,7 +287,8 @@ def main():
             f"(median relative width {np.median([r['rel_width'] for r in v]):.2f}); the JONSWAP H_s parameter covers its "
             f"truth in {frac('covered_jonswap_hs')}, T_p in {frac('covered_jonswap_tp')}; the record's peak period "
             f"(over the true hull's visible band) in {frac('covered_period_peak')}; omega0 in {frac('omega0_covered')} "
-            f"(binomial sd {np.sqrt(0.09 / n_wave):.2f})."])
+            f"(binomial sd {np.sqrt(0.09 / n_wave):.2f}). `vida fit` took {np.median([r['fit_s'] for r in v]):.0f} s per boat "
+            f"(median; longest {max(r['fit_s'] for r in v):.0f} s)."])
     if "--cdip" in args and (DATA / "cdip067_waves.nc").is_file():
         c = cdip(tmp)
 

@@ -391,3 +391,22 @@ def test_a_dying_worker_does_not_fail_the_queue(card_path, tmp_path, monkeypatch
     s = run_calibration(card_path, 4, out, seed=SEED, duration=DURATION, fps=FPS, jobs=2, progress=False)
     assert calls["n"] >= 2
     assert s["n_simulations"] == 4 and s["n_failed"] == 0
+
+
+def test_sandwich_card_records_the_unadjusted_ranks_too(tmp_path):
+    """A card with the curvature adjustment: each record also ranks the same fit's draws before the
+    sandwich map (the card without it), and the summary reports both; the map only narrows."""
+    text = SMALL_CARD.replace("[rest]", '[likelihood]\nkind = "debiased_whittle"\nbin_weights = "correlation"\n'
+                              'curvature_adjustment = "sandwich"\n\n[rest]')
+    p = tmp_path / "sandwich.toml"
+    p.write_text(text)
+    s = run_calibration(p, 2, tmp_path / "out", seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False)
+    assert s["unadjusted"]["n_simulations"] == 2
+    assert set(s["unadjusted"]["parameters"]) == set(s["parameters"])
+    for rec in (json.loads(f.read_text()) for f in sorted((tmp_path / "out" / "sims").glob("sim_*.json"))):
+        assert rec["status"] == "ok" and set(rec["unadjusted"]) == set(rec["parameters"])
+        assert rec["curvature_ratios"] and min(rec["curvature_ratios"]) >= 1.0
+        for name in ("omega0", "gamma"):
+            adj, raw = rec["parameters"][name], rec["unadjusted"][name]
+            assert adj["q95"] - adj["q05"] <= (raw["q95"] - raw["q05"]) * 1.001
+    assert "Without the curvature adjustment" in (tmp_path / "out" / "index.html").read_text()

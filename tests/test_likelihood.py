@@ -410,6 +410,44 @@ def test_sandwich_draw_map_gives_the_draws_the_godambe_spread():
     # independent bins: the identity
     Om0, _ = sandwich_draw_map(G, None, np.eye(m), P)
     assert np.allclose(Om0, np.eye(d))
+    # whitened by the draws' own covariance: the same map when that is the mode's Gaussian
+    Om_d, _ = sandwich_draw_map(G, w, R, P, min_share=0.0, max_ratio=100.0, draws_cov=np.linalg.inv(H + P))
+    assert np.allclose(Om_d, Om, rtol=1e-6, atol=1e-9)
+
+
+def test_sandwich_whitened_by_the_draws_keeps_a_bounded_flat_direction_in_place():
+    """A damping the record barely sees, with a flat prior (zero precision) whose bounds hold the draws:
+    whitened by H + P, the map claimed a spread of hundreds there and moved it by a thousand times the
+    other coordinates' shifts (97 % of a pitch record's mapped draws left the prior); whitened by the
+    draws, it moves every coordinate by at most a few of its own sd, and the covariance becomes
+    (draws_cov^-1 + Delta)^-1."""
+    from vida_bayes.fit.likelihood import sandwich_draw_map
+
+    rng = np.random.default_rng(5)
+    m, d = 300, 4
+    G = rng.standard_normal((m, d))
+    G[:, 1] = 1e-4 * G[:, 1] + 2e-3 * G[:, 0]  # nearly flat, and tied to a sharp direction
+    lag = np.abs(np.subtract.outer(np.arange(m), np.arange(m)))
+    R = np.where(lag == 0, 1.0, 0.4 * np.exp(-lag / 4.0))
+    w = 1.0 / R.sum(axis=1)
+    P = np.diag([0.0, 0.0, 5.0, 50.0])
+    H = G.T @ (w[:, None] * G)
+    cov = np.linalg.inv(H + P)
+    cov[1, :] = cov[:, 1] = 0.0
+    cov[1, 1] = 1.0 / 3.0  # the prior's bounds: uniform on (-1, 1)
+    draws = rng.multivariate_normal(np.zeros(d), cov, size=4000)
+    draws[:, 1] = rng.uniform(-1.0, 1.0, size=4000)
+    sd = draws.std(axis=0)
+    for draws_cov, worst in ((None, None), (np.cov(draws.T), 4.0)):
+        Om, _ = sandwich_draw_map(G, w, R, P, max_ratio=4.0, draws_cov=draws_cov)
+        moved = np.abs((draws - draws.mean(axis=0)) @ (Om - np.eye(d)).T) / sd
+        if worst is None:
+            assert moved[:, 1].max() > 100  # the H + P whitening: the flat coordinate thrown far out (measured 784 sd)
+        else:
+            assert moved.max() < worst, moved.max(axis=0)  # measured: 0.02 sd for the flat one, 3.2 at most
+            assert moved[:, 1].max() < 0.1
+            assert np.all(np.diag(Om @ draws_cov @ Om.T) <= np.diag(draws_cov) * (1 + 1e-9))  # only narrows
+            assert np.diag(Om @ draws_cov @ Om.T)[0] < 0.8 * draws_cov[0, 0]  # the sharp directions still narrowed
 
 
 def test_model_reads_the_whittle_terms_through_the_adjustment(generic_card):

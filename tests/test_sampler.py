@@ -195,3 +195,4 @@ def test_find_map_reaches_the_mode_of_a_large_log_posterior_near_its_support_edg
     best, best_lp, _ = find_map(log_prob, [start])
     assert np.allclose(best, mode, atol=1e-4), best
     assert best_lp == pytest.approx(17000.0, abs=1e-6)
+

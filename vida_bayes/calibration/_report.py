@@ -187,6 +187,22 @@ def _regime_table(regimes: dict) -> str:
     return f"<table><tr><th>parameter</th>{head}</tr>{rows}</table>"
 
 
+def _unadjusted_table(raw: dict | None) -> str:
+    """The same fits before the sandwich map (``summary["unadjusted"]``), or nothing."""
+    if not raw:
+        return ""
+    rows = "".join(
+        f"<tr><td>{html.escape(name)}</td><td>{_fmt(s['uniformity_p'], '.3g')}</td>"
+        + "".join(f"<td>{_fmt(s['coverage'][str(lv)], '.3f')}</td>" for lv in LEVELS)
+        + "</tr>"
+        for name, s in raw["parameters"].items()
+    )
+    return f"""<h2>Without the curvature adjustment</h2>
+<p>The same {raw['n_simulations']} fits' draws before the sandwich map (<code>[likelihood] curvature_adjustment</code>),
+ranked the same way: what the card gives without it.</p>
+<table><tr><th>parameter</th><th>KS p</th>{''.join(f'<th>{lv:.0%}</th>' for lv in LEVELS)}</tr>{rows}</table>"""
+
+
 def _html(card, cfg, n_sims, summary, failed, files, provenance) -> str:
     e = html.escape
     rows = []
@@ -236,6 +252,7 @@ binomial interval around the nominal rate. Coverage cells show the observed rate
 <table><tr><th>parameter</th><th>KS p</th><th>χ² p</th>{''.join(f'<th>{lv:.0%}</th>' for lv in LEVELS)}<th>shape</th></tr>
 {''.join(rows)}</table>
 <ul>{acc}</ul>
+{_unadjusted_table(summary.get("unadjusted"))}
 <h2>Coverage by record length against the decay time</h2>
 <p>90 % coverage in records holding fewer than / at least {DECAYS_SPLIT:g} amplitude decay times γT/2 (by the true γ).
 The Whittle likelihood is asymptotic: a record short against a light damping's decay time is where it is
@@ -294,6 +311,10 @@ def write_report(out, card, cfg: dict, n_sims: int, provenance: dict) -> dict:
         "coverage_by_decays": coverage_by_decays(ok, names, float(cfg["duration"])),
         "provenance": prov,
     }
+    raw = [{"status": "ok", "parameters": r["unadjusted"]} for r in ok if "unadjusted" in r]
+    if raw:
+        # the same fits' draws before the curvature adjustment's map: the card without it, for comparison
+        summary["unadjusted"] = {"n_simulations": len(raw), "parameters": summarise(raw, names)}
     files = _plots(out, names, ok, cfg["n_rank_draws"])
     write_text_atomic(out / "ranks.csv", _ranks_csv(names, records))
     write_json_atomic(out / "summary.json", summary)

@@ -26,6 +26,9 @@ import numpy as np
 N_RANK_DRAWS = 99
 #: Central interval probabilities checked for coverage.
 LEVELS = (0.5, 0.8, 0.9, 0.95)
+#: the unadjusted draws' ranks use ``SeedSequence([seed, index, UNADJUSTED_STREAM])``, apart from the
+#: three streams spawned for the simulator, the fit and the ranks (which stay as they were)
+UNADJUSTED_STREAM = 3
 #: Derived and sampled quantities reported besides the knots.
 SCALARS = ("omega0", "gamma", "zeta", "f0", "sigma_noise")
 
@@ -179,6 +182,18 @@ def run_simulation(card, index: int, seed: int, duration: float, fps: float, mis
         draws = _flatten(model.unpack(flat), model.n_knots, extra)
         truth = {k: float(v) for k, v in _flatten(model.unpack(theta_true), model.n_knots, extra).items()}
         rec.update(ranks_and_coverage(draws, truth, rank_rng))
+        if fit.sandwich_outside is not None:
+            # the same fit's draws before the sandwich map (the draws themselves where it was not
+            # applied): what the card would give without it
+            before = fit.theta_unadjusted if fit.theta_unadjusted is not None else fit.theta
+            raw = before[:, ::step].reshape(-1, theta.shape[-1])
+            raw_draws = _flatten(model.unpack(raw), model.n_knots, extra)
+            raw_rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(index), UNADJUSTED_STREAM]))
+            rec["unadjusted"] = ranks_and_coverage(raw_draws, truth, raw_rng)["parameters"]
+        if fit.curvature_ratios is not None:
+            rec["curvature_ratios"] = [float(r) for r in fit.curvature_ratios]
+        if fit.sandwich_outside is not None:
+            rec["sandwich"] = {"applied": fit.theta_unadjusted is not None, "mapped_outside_prior": fit.sandwich_outside}
         rec["sampler"] = {
             "n_steps": int(run.n_steps),
             "tau_max": tau_max,

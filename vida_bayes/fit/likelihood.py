@@ -644,7 +644,7 @@ def _whitened_godambe(jacobian, weights, corr, prior_precision, min_share, max_r
 
 
 def sandwich_draw_map(jacobian, weights, corr, prior_precision, min_share: float = CURVATURE_MIN_SHARE,
-                      max_ratio: float = CURVATURE_MAX_RATIO):
+                      max_ratio: float = CURVATURE_MAX_RATIO, draws_cov=None):
     """The linear map of posterior draws that gives them the Godambe spread (the open-faced sandwich).
 
     The same correction as :func:`curvature_adjustment`, applied to the draws
@@ -660,6 +660,15 @@ def sandwich_draw_map(jacobian, weights, corr, prior_precision, min_share: float
     autocorrelation time).  Only narrowing is applied (``mu`` below 1 is
     taken as 1), so the draws only move towards the mean.
 
+    With ``draws_cov`` (the draws' own covariance) the same precision increment
+    ``Delta = Q^1/2 U (H_adj - diag(share)) U' Q^1/2`` is applied in coordinates
+    whitened by it instead: the covariance goes from ``draws_cov`` to
+    ``(draws_cov^-1 + Delta)^-1``.  The two agree for draws from ``N(mean, Q^-1)``;
+    they differ where a flat prior's bounds, not ``Q``, hold the draws (``Q``
+    then claims a spread of hundreds in that direction, and the ``Q``-whitened
+    map moved a damping by 1000 times another coordinate's shift: measured on
+    a pitch record, 97 % of the mapped draws left the prior's support).
+
     Returns
     -------
     Omega : ndarray, shape (D, D)
@@ -673,7 +682,20 @@ def sandwich_draw_map(jacobian, weights, corr, prior_precision, min_share: float
     U, root, V = W["U"], W["root"], W["V"]
     narrow = np.clip(W["mu"], 1.0, max_ratio)
     h_adj = (root[:, None] * ((V * narrow) @ V.T)) * root[None, :]
-    Qz = np.eye(D) + U @ (h_adj - np.diag(W["share"])) @ U.T
-    e, E = np.linalg.eigh(0.5 * (Qz + Qz.T))
-    Oz = (E / np.sqrt(e)) @ E.T
-    return W["Li"].T @ Oz @ W["L"].T, W["mu"]
+    inc = U @ (h_adj - np.diag(W["share"])) @ U.T  # the precision's increase, whitened by Q: z = L'(x - mean)
+    if draws_cov is None:
+        to_x, from_x = W["Li"].T, W["L"].T
+    else:
+        # whitened by the draws instead, x - mean = C u: the increase L inc L' seen from u is (L'C)' inc (L'C)
+        C = np.linalg.cholesky(_regularised(draws_cov))
+        inc = (W["L"].T @ C).T @ inc @ (W["L"].T @ C)
+        to_x, from_x = C, np.linalg.inv(C)
+    e, E = np.linalg.eigh(np.eye(D) + 0.5 * (inc + inc.T))
+    return to_x @ ((E / np.sqrt(e)) @ E.T) @ from_x, W["mu"]
+
+
+def _regularised(cov):
+    """``cov`` symmetrised, with a relative jitter of 1e-12 on the diagonal (a Cholesky factor exists)."""
+    cov = np.asarray(cov, dtype=float)
+    cov = 0.5 * (cov + cov.T)
+    return cov + 1e-12 * np.diag(np.maximum(np.diag(cov), 1e-300))

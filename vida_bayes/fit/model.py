@@ -251,11 +251,12 @@ class OscillatorModel:
             corr = self.bin_correlation(theta)
         return self.log_expected_jacobian(theta), self.debiased.bin_weights, corr, self.prior_precision(theta)
 
-    def sandwich_map(self, theta):
-        """``(Omega, ratios)`` of :func:`~vida_bayes.fit.likelihood.sandwich_draw_map` at ``theta`` (the mode)."""
+    def sandwich_map(self, theta, draws_cov=None):
+        """``(Omega, ratios)`` of :func:`~vida_bayes.fit.likelihood.sandwich_draw_map` at ``theta`` (the mode),
+        whitened by the draws' covariance ``draws_cov`` if given."""
         from .likelihood import sandwich_draw_map
 
-        return sandwich_draw_map(*self._godambe_inputs(theta))
+        return sandwich_draw_map(*self._godambe_inputs(theta), draws_cov=draws_cov)
 
     def use_curvature_adjustment(self, theta) -> np.ndarray:
         """Give the Whittle terms the Godambe curvature about ``theta`` (the mode); returns the information ratios.

@@ -236,9 +236,12 @@ def _curvature_summary(result):
     kind = result.model.card.curvature_adjustment
     # the sandwich map only narrows: a ratio below 1 is applied as 1
     low = 1.0 if kind == "sandwich" else 1 / CURVATURE_MAX_RATIO
-    return {"kind": kind, "informed_directions": int(r.size), "ratio_min": float(r.min()) if r.size else 1.0,
-            "ratio_max": float(r.max()) if r.size else 1.0,
-            "clipped": int(np.sum((r < low) | (r > CURVATURE_MAX_RATIO)))}
+    out = {"kind": kind, "informed_directions": int(r.size), "ratio_min": float(r.min()) if r.size else 1.0,
+           "ratio_max": float(r.max()) if r.size else 1.0,
+           "clipped": int(np.sum((r < low) | (r > CURVATURE_MAX_RATIO)))}
+    if kind == "sandwich":
+        out.update(applied=result.theta_unadjusted is not None, mapped_outside_prior=result.sandwich_outside)
+    return out
 
 
 def _moves_text(run) -> str:

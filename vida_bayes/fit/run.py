@@ -91,6 +91,11 @@ class FitResult:
     bin_weights: np.ndarray | None = None
     #: information ratios of the Godambe curvature adjustment, one per informed direction, else ``None``
     curvature_ratios: np.ndarray | None = None
+    #: the draws before the sandwich map (``curvature_adjustment = "sandwich"``), shaped as ``theta``, else
+    #: ``None`` (also when the map was not applied: see :data:`SANDWICH_MAX_OUTSIDE`)
+    theta_unadjusted: np.ndarray | None = None
+    #: the fraction of the sandwich-mapped draws outside the prior's support (see :data:`SANDWICH_MAX_OUTSIDE`), else ``None``
+    sandwich_outside: float | None = None
     elapsed_s: float = 0.0
     rest: RestSpec = field(default_factory=RestSpec)
     warnings: list = field(default_factory=list)
@@ -226,6 +231,12 @@ def screened_starts(model: OscillatorModel, paper: PaperEstimate, n_draws: int, 
     return [theta[j] for j in picked]
 
 
+#: the sandwich map is not applied where more than this fraction of the mapped draws would leave the
+#: prior's support: a linear map about the mean cannot represent such a posterior (below it, those
+#: draws are left unmapped)
+SANDWICH_MAX_OUTSIDE = 0.01
+
+
 def staged_map(model: OscillatorModel, starts):
     """:func:`find_map` after a first stage that holds ``(omega0, gamma)`` at each start's values.
 
@@ -331,9 +342,6 @@ def fit_signal(
             result.curvature_ratios = model.use_curvature_adjustment(best)
             best, best_lp, more = find_map(model, [best])
             all_results = all_results + more
-        sandwich = None
-        if card.curvature_adjustment == "sandwich":
-            sandwich, result.curvature_ratios = model.sandwich_map(best)
         result.map_theta, result.map_log_prob, result.n_starts = best, best_lp, len(all_results)
         cov = laplace_covariance(model, best)
         p0 = initial_ball(model, best, cov, settings.n_walkers, rng)
@@ -365,11 +373,27 @@ def fit_signal(
     sl = slice(run.burn_in, None, run.thin)
     theta = np.swapaxes(run.chain[sl][:, good], 0, 1)  # (chains, draws, D)
     lp = np.swapaxes(run.log_prob[sl][:, good], 0, 1)
-    if sandwich is not None:
+    if card.curvature_adjustment == "sandwich":
         # the open-faced sandwich: the draws' spread becomes the Whittle estimator's (lp stays the
-        # unadjusted posterior's)
-        center = theta.reshape(-1, theta.shape[-1]).mean(axis=0)
-        theta = center + (theta - center) @ sandwich.T
+        # unadjusted posterior's); the precision's increase at the mode, whitened by the draws themselves
+        flat = theta.reshape(-1, theta.shape[-1])
+        center = flat.mean(axis=0)
+        with threadpool_limits(limits=1, user_api="blas"):
+            sandwich, result.curvature_ratios = model.sandwich_map(best, draws_cov=np.cov(flat.T))
+        mapped = center + (theta - center) @ sandwich.T
+        out_of_support = ~np.isfinite(model.log_prior(mapped.reshape(flat.shape))).reshape(theta.shape[:2])
+        result.sandwich_outside = outside = float(np.mean(out_of_support))
+        # a draw the map would take out of the prior's support stays where it was
+        mapped[out_of_support] = theta[out_of_support]
+        if outside > SANDWICH_MAX_OUTSIDE:
+            result.warnings.append(
+                f"the curvature adjustment was not applied: mapped, {outside:.1%} of the draws would leave the prior's "
+                "support (a posterior far from the Gaussian about its mode that the adjustment corrects); the draws are "
+                "the weighted likelihood's, which may be too wide"
+            )
+        else:
+            result.theta_unadjusted = theta
+            theta = mapped
     result.theta, result.lp = theta, lp
     result.walkers_used, result.walkers_excluded = good, stuck
     n_chain, n_draw = theta.shape[:2]
