@@ -415,6 +415,23 @@ def test_sandwich_draw_map_gives_the_draws_the_godambe_spread():
     assert np.allclose(Om_d, Om, rtol=1e-6, atol=1e-9)
 
 
+def test_informed_spread_is_one_for_the_modes_gaussian_and_grows_with_a_wider_posterior():
+    from vida_bayes.fit.likelihood import informed_spread
+
+    rng = np.random.default_rng(8)
+    m, d = 300, 4
+    G = rng.standard_normal((m, d))
+    lag = np.abs(np.subtract.outer(np.arange(m), np.arange(m)))
+    R = np.where(lag == 0, 1.0, 0.4 * np.exp(-lag / 4.0))
+    w = 1.0 / R.sum(axis=1)
+    P = np.diag([0.0, 0.0, 5.0, 50.0])
+    cov = np.linalg.inv(G.T @ (w[:, None] * G) + P)
+    v = informed_spread(G, w, R, P, cov)
+    assert len(v) > 0 and np.allclose(v, 1.0)
+    assert np.allclose(informed_spread(G, w, R, P, 9.0 * cov), 9.0)  # three times wider in sd
+    assert len(informed_spread(G, None, np.eye(m), 1e9 * np.eye(d), cov)) == 0  # the prior rules: nothing adjusted
+
+
 def test_sandwich_whitened_by_the_draws_keeps_a_bounded_flat_direction_in_place():
     """A damping the record barely sees, with a flat prior (zero precision) whose bounds hold the draws:
     whitened by H + P, the map claimed a spread of hundreds there and moved it by a thousand times the

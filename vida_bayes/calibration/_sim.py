@@ -193,7 +193,8 @@ def run_simulation(card, index: int, seed: int, duration: float, fps: float, mis
         if fit.curvature_ratios is not None:
             rec["curvature_ratios"] = [float(r) for r in fit.curvature_ratios]
         if fit.sandwich_outside is not None:
-            rec["sandwich"] = {"applied": fit.theta_unadjusted is not None, "mapped_outside_prior": fit.sandwich_outside}
+            rec["sandwich"] = {"applied": fit.theta_unadjusted is not None, "mapped_outside_prior": fit.sandwich_outside,
+                               "draws_spread": [float(v) for v in fit.sandwich_spread]}
         rec["sampler"] = {
             "n_steps": int(run.n_steps),
             "tau_max": tau_max,

@@ -694,6 +694,22 @@ def sandwich_draw_map(jacobian, weights, corr, prior_precision, min_share: float
     return to_x @ ((E / np.sqrt(e)) @ E.T) @ from_x, W["mu"]
 
 
+def informed_spread(jacobian, weights, corr, prior_precision, draws_cov, min_share: float = CURVATURE_MIN_SHARE) -> np.ndarray:
+    """The draws' variance along each direction the curvature adjustment acts on, in units of the mode's.
+
+    In coordinates whitened by ``Q = H + prior_precision`` the mode's Gaussian has unit variance; this
+    is ``diag(U' L' draws_cov L U)`` over the adjusted subspace ``U`` (empty if there is none).  About 1
+    where the posterior is the local Gaussian the adjustment assumes (below 1 where a bound truncates
+    it); well above 1 where it is wider than the mode's curvature says (several modes, a long ridge):
+    there the adjustment's precision increase, sized for the mode, narrows the draws too much.
+    """
+    W = _whitened_godambe(jacobian, weights, corr, prior_precision, min_share, CURVATURE_MAX_RATIO)
+    if W["U"] is None:
+        return np.ones(0)
+    A = W["L"] @ W["U"]  # the subspace's components of z = L' x are (L U)' x
+    return np.einsum("ij,ik,kj->j", A, np.asarray(draws_cov, dtype=float), A)
+
+
 def _regularised(cov):
     """``cov`` symmetrised, with a relative jitter of 1e-12 on the diagonal (a Cholesky factor exists)."""
     cov = np.asarray(cov, dtype=float)

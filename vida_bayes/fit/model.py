@@ -258,6 +258,12 @@ class OscillatorModel:
 
         return sandwich_draw_map(*self._godambe_inputs(theta), draws_cov=draws_cov)
 
+    def sandwich_spread(self, theta, draws_cov) -> np.ndarray:
+        """:func:`~vida_bayes.fit.likelihood.informed_spread` at ``theta`` (the mode) for ``draws_cov``."""
+        from .likelihood import informed_spread
+
+        return informed_spread(*self._godambe_inputs(theta), draws_cov)
+
     def use_curvature_adjustment(self, theta) -> np.ndarray:
         """Give the Whittle terms the Godambe curvature about ``theta`` (the mode); returns the information ratios.
 

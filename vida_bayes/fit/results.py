@@ -240,7 +240,9 @@ def _curvature_summary(result):
            "ratio_max": float(r.max()) if r.size else 1.0,
            "clipped": int(np.sum((r < low) | (r > CURVATURE_MAX_RATIO)))}
     if kind == "sandwich":
-        out.update(applied=result.theta_unadjusted is not None, mapped_outside_prior=result.sandwich_outside)
+        spread = result.sandwich_spread
+        out.update(applied=result.theta_unadjusted is not None, mapped_outside_prior=result.sandwich_outside,
+                   draws_spread_max=float(np.max(spread)) if spread is not None and len(spread) else None)
     return out
 
 

@@ -94,6 +94,8 @@ class FitResult:
     #: the draws before the sandwich map (``curvature_adjustment = "sandwich"``), shaped as ``theta``, else
     #: ``None`` (also when the map was not applied: see :data:`SANDWICH_MAX_OUTSIDE`)
     theta_unadjusted: np.ndarray | None = None
+    #: the draws' variance along each direction the sandwich acts on, over the mode's (1: its Gaussian), else ``None``
+    sandwich_spread: np.ndarray | None = None
     #: the fraction of the sandwich-mapped draws outside the prior's support (see :data:`SANDWICH_MAX_OUTSIDE`), else ``None``
     sandwich_outside: float | None = None
     elapsed_s: float = 0.0
@@ -378,8 +380,11 @@ def fit_signal(
         # unadjusted posterior's); the precision's increase at the mode, whitened by the draws themselves
         flat = theta.reshape(-1, theta.shape[-1])
         center = flat.mean(axis=0)
+        draws_cov = np.cov(flat.T)
         with threadpool_limits(limits=1, user_api="blas"):
-            sandwich, result.curvature_ratios = model.sandwich_map(best, draws_cov=np.cov(flat.T))
+            sandwich, result.curvature_ratios = model.sandwich_map(best, draws_cov=draws_cov)
+            # recorded, not acted on yet: how far the draws are from the mode's Gaussian where the map acts
+            result.sandwich_spread = model.sandwich_spread(best, draws_cov)
         mapped = center + (theta - center) @ sandwich.T
         out_of_support = ~np.isfinite(model.log_prior(mapped.reshape(flat.shape))).reshape(theta.shape[:2])
         result.sandwich_outside = outside = float(np.mean(out_of_support))
