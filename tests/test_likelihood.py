@@ -432,13 +432,43 @@ def test_informed_spread_is_one_for_the_modes_gaussian_and_grows_with_a_wider_po
     assert len(informed_spread(G, None, np.eye(m), 1e9 * np.eye(d), cov)) == 0  # the prior rules: nothing adjusted
 
 
+def test_sandwich_leaves_alone_a_direction_where_the_draws_are_wider_than_the_modes_gaussian():
+    """Draws three times wider (in sd) than the mode's curvature says along one informed direction: the
+    map keeps that direction's spread and still narrows the others; without the gate it narrows it too."""
+    from vida_bayes.fit.likelihood import SANDWICH_MAX_SPREAD, informed_spread, sandwich_draw_map
+
+    rng = np.random.default_rng(3)
+    m, d = 300, 4
+    G = rng.standard_normal((m, d))
+    lag = np.abs(np.subtract.outer(np.arange(m), np.arange(m)))
+    R = np.where(lag == 0, 1.0, 0.4 * np.exp(-lag / 4.0))
+    w = 1.0 / R.sum(axis=1)
+    P = np.diag([1.0, 2.0, 5.0, 50.0])  # distinct shares, so the widened direction is an eigenvector
+    H = G.T @ (w[:, None] * G)
+    L = np.linalg.cholesky(H + P)
+    Li = np.linalg.inv(L)
+    _, U = np.linalg.eigh(Li @ H @ Li.T)
+    wide = U[:, -1]  # the best-informed direction, in coordinates z = L' x
+    cov = Li.T @ (np.eye(d) + 8.0 * np.outer(wide, wide)) @ Li  # its variance 9, the others' 1
+    spread = informed_spread(G, w, R, P, cov, min_share=0.0)
+    assert np.isclose(spread.max(), 9.0) and np.allclose(np.sort(spread)[:-1], 1.0)
+    var_z = lambda Om, u: float(u @ L.T @ Om @ cov @ Om.T @ L @ u)  # noqa: E731
+    Om, ratios = sandwich_draw_map(G, w, R, P, min_share=0.0, max_ratio=100.0, draws_cov=cov)
+    assert SANDWICH_MAX_SPREAD < 9.0 and len(ratios) == d - 1
+    assert np.isclose(var_z(Om, wide), 9.0, rtol=1e-9)  # left alone
+    assert np.all(ratios > 3) and all(var_z(Om, U[:, j]) < 0.5 for j in range(d - 1))  # the rest narrowed (0.28-0.35)
+    Om_all, ratios_all = sandwich_draw_map(G, w, R, P, min_share=0.0, max_ratio=100.0, draws_cov=cov, max_spread=np.inf)
+    # ungated, the precision sized for the mode narrows the wide direction 27-fold in variance (9 to 0.34)
+    assert len(ratios_all) == d and var_z(Om_all, wide) < 1.0
+
+
 def test_sandwich_whitened_by_the_draws_keeps_a_bounded_flat_direction_in_place():
     """A damping the record barely sees, with a flat prior (zero precision) whose bounds hold the draws:
-    whitened by H + P, the map claimed a spread of hundreds there and moved it by a thousand times the
-    other coordinates' shifts (97 % of a pitch record's mapped draws left the prior); whitened by the
-    draws, it moves every coordinate by at most a few of its own sd, and the covariance becomes
-    (draws_cov^-1 + Delta)^-1."""
-    from vida_bayes.fit.likelihood import sandwich_draw_map
+    whitened by H + P, the map claimed a spread of hundreds there and threw it far out (97 % of a pitch
+    record's mapped draws left the prior); whitened by the draws, it moves every coordinate by at most a
+    few of its own sd, and the covariance becomes (draws_cov^-1 + Delta)^-1.  The draws are the mode's
+    Gaussian given the bounded coordinate, which is uniform on (-1, 1)."""
+    from vida_bayes.fit.likelihood import informed_spread, sandwich_draw_map
 
     rng = np.random.default_rng(5)
     m, d = 300, 4
@@ -448,20 +478,23 @@ def test_sandwich_whitened_by_the_draws_keeps_a_bounded_flat_direction_in_place(
     R = np.where(lag == 0, 1.0, 0.4 * np.exp(-lag / 4.0))
     w = 1.0 / R.sum(axis=1)
     P = np.diag([0.0, 0.0, 5.0, 50.0])
-    H = G.T @ (w[:, None] * G)
-    cov = np.linalg.inv(H + P)
-    cov[1, :] = cov[:, 1] = 0.0
-    cov[1, 1] = 1.0 / 3.0  # the prior's bounds: uniform on (-1, 1)
-    draws = rng.multivariate_normal(np.zeros(d), cov, size=4000)
+    Q = G.T @ (w[:, None] * G) + P
+    rest = [0, 2, 3]
+    Qr = Q[np.ix_(rest, rest)]
+    draws = np.empty((4000, d))
     draws[:, 1] = rng.uniform(-1.0, 1.0, size=4000)
+    draws[:, rest] = -np.outer(draws[:, 1], np.linalg.solve(Qr, Q[rest, 1]))
+    draws[:, rest] += rng.multivariate_normal(np.zeros(3), np.linalg.inv(Qr), size=4000)
     sd = draws.std(axis=0)
-    for draws_cov, worst in ((None, None), (np.cov(draws.T), 4.0)):
-        Om, _ = sandwich_draw_map(G, w, R, P, max_ratio=4.0, draws_cov=draws_cov)
+    draws_cov = np.cov(draws.T)
+    assert np.all(informed_spread(G, w, R, P, draws_cov) < 1.1)  # measured 0.03-1.04: the gate does not act
+    for cov, worst in ((None, None), (draws_cov, 4.0)):
+        Om, _ = sandwich_draw_map(G, w, R, P, max_ratio=4.0, draws_cov=cov)
         moved = np.abs((draws - draws.mean(axis=0)) @ (Om - np.eye(d)).T) / sd
         if worst is None:
-            assert moved[:, 1].max() > 100  # the H + P whitening: the flat coordinate thrown far out (measured 784 sd)
+            assert moved[:, 1].max() > 30  # the H + P whitening: the flat coordinate thrown far out (measured 81 sd)
         else:
-            assert moved.max() < worst, moved.max(axis=0)  # measured: 0.02 sd for the flat one, 3.2 at most
+            assert moved.max() < worst, moved.max(axis=0)  # measured: 0.03 sd for the flat one, 2.1 at most
             assert moved[:, 1].max() < 0.1
             assert np.all(np.diag(Om @ draws_cov @ Om.T) <= np.diag(draws_cov) * (1 + 1e-9))  # only narrows
             assert np.diag(Om @ draws_cov @ Om.T)[0] < 0.8 * draws_cov[0, 0]  # the sharp directions still narrowed

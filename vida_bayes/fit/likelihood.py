@@ -551,6 +551,12 @@ CURVATURE_MIN_SHARE = 0.1
 #: Largest change of information the curvature adjustment may make in one direction (a factor on
 #: the precision, so the posterior sd changes by at most its square root, 2).
 CURVATURE_MAX_RATIO = 4.0
+#: The sandwich map leaves alone a direction where the draws' variance exceeds the mode's Gaussian's by
+#: more than this factor (:func:`informed_spread`): there the posterior is not in the asymptotic regime
+#: the Godambe correction assumes, and a precision increase sized for the mode's curvature narrows a
+#: wide posterior far more than the at most 2x in sd it allows for a Gaussian one (measured on a roll
+#: record: a resonance frequency's interval 0.90-2.90 rad/s became 1.54-1.80, missing the truth 1.48).
+SANDWICH_MAX_SPREAD = 2.0
 
 
 def curvature_adjustment(jacobian, weights, corr, prior_precision, min_share: float = CURVATURE_MIN_SHARE,
@@ -613,9 +619,13 @@ def curvature_adjustment(jacobian, weights, corr, prior_precision, min_share: fl
     return W["Li"].T @ Cz @ W["L"].T, W["mu"]
 
 
-def _whitened_godambe(jacobian, weights, corr, prior_precision, min_share, max_ratio) -> dict:
+def _whitened_godambe(jacobian, weights, corr, prior_precision, min_share, max_ratio, draws_cov=None,
+                      max_spread: float = np.inf) -> dict:
     """The pieces both adjustments share: ``Q = L L'``, the adjusted subspace ``U`` of ``L^-1 H L^-T`` (its
-    eigenvalues ``share``), and the eigen-decomposition ``V mu V'`` of ``H^1/2 J^-1 H^1/2`` there."""
+    eigenvalues ``share``), and the eigen-decomposition ``V mu V'`` of ``H^1/2 J^-1 H^1/2`` there.
+
+    With ``draws_cov``, ``spread`` is :func:`informed_spread` over the directions the record informs, and
+    those where it exceeds ``max_spread`` are left out of ``U`` (``acted`` marks the ones kept)."""
     G = np.asarray(jacobian, dtype=float)
     D = G.shape[1]
     w = np.ones(G.shape[0]) if weights is None else np.asarray(weights, dtype=float)
@@ -634,6 +644,13 @@ def _whitened_godambe(jacobian, weights, corr, prior_precision, min_share, max_r
     if not np.any(keep):
         return out
     U, share = U[:, keep], share[keep]
+    if draws_cov is not None:
+        A = L @ U  # the subspace's components of z = L' x are (L U)' x
+        out["spread"] = spread = np.einsum("ij,ik,kj->j", A, np.asarray(draws_cov, dtype=float), A)
+        out["acted"] = acted = spread <= max_spread
+        if not np.any(acted):
+            return out
+        U, share = U[:, acted], share[acted]
     root = np.sqrt(share)
     Jr = U.T @ Jz @ U
     # H^1/2 J^-1 H^1/2 in the adjusted subspace, symmetric
@@ -644,7 +661,8 @@ def _whitened_godambe(jacobian, weights, corr, prior_precision, min_share, max_r
 
 
 def sandwich_draw_map(jacobian, weights, corr, prior_precision, min_share: float = CURVATURE_MIN_SHARE,
-                      max_ratio: float = CURVATURE_MAX_RATIO, draws_cov=None):
+                      max_ratio: float = CURVATURE_MAX_RATIO, draws_cov=None,
+                      max_spread: float = SANDWICH_MAX_SPREAD):
     """The linear map of posterior draws that gives them the Godambe spread (the open-faced sandwich).
 
     The same correction as :func:`curvature_adjustment`, applied to the draws
@@ -667,7 +685,10 @@ def sandwich_draw_map(jacobian, weights, corr, prior_precision, min_share: float
     they differ where a flat prior's bounds, not ``Q``, hold the draws (``Q``
     then claims a spread of hundreds in that direction, and the ``Q``-whitened
     map moved a damping by 1000 times another coordinate's shift: measured on
-    a pitch record, 97 % of the mapped draws left the prior's support).
+    a pitch record, 97 % of the mapped draws left the prior's support).  It then
+    also acts only in the directions where the draws' variance is at most
+    ``max_spread`` times the mode's Gaussian's (:data:`SANDWICH_MAX_SPREAD`):
+    elsewhere the posterior is not the local Gaussian the correction is for.
 
     Returns
     -------
@@ -675,7 +696,8 @@ def sandwich_draw_map(jacobian, weights, corr, prior_precision, min_share: float
     ratios : ndarray
         The information ratios before clipping, one per adjusted direction.
     """
-    W = _whitened_godambe(jacobian, weights, corr, prior_precision, min_share, max_ratio)
+    W = _whitened_godambe(jacobian, weights, corr, prior_precision, min_share, max_ratio,
+                          draws_cov=draws_cov, max_spread=max_spread)
     D = W["L"].shape[0]
     if W["U"] is None:
         return np.eye(D), np.ones(0)
@@ -701,13 +723,11 @@ def informed_spread(jacobian, weights, corr, prior_precision, draws_cov, min_sha
     is ``diag(U' L' draws_cov L U)`` over the adjusted subspace ``U`` (empty if there is none).  About 1
     where the posterior is the local Gaussian the adjustment assumes (below 1 where a bound truncates
     it); well above 1 where it is wider than the mode's curvature says (several modes, a long ridge):
-    there the adjustment's precision increase, sized for the mode, narrows the draws too much.
+    there the adjustment's precision increase, sized for the mode, narrows the draws too much, and
+    :func:`sandwich_draw_map` leaves a direction alone whose spread is above :data:`SANDWICH_MAX_SPREAD`.
     """
-    W = _whitened_godambe(jacobian, weights, corr, prior_precision, min_share, CURVATURE_MAX_RATIO)
-    if W["U"] is None:
-        return np.ones(0)
-    A = W["L"] @ W["U"]  # the subspace's components of z = L' x are (L U)' x
-    return np.einsum("ij,ik,kj->j", A, np.asarray(draws_cov, dtype=float), A)
+    W = _whitened_godambe(jacobian, weights, corr, prior_precision, min_share, CURVATURE_MAX_RATIO, draws_cov=draws_cov)
+    return W.get("spread", np.ones(0))
 
 
 def _regularised(cov):

@@ -227,7 +227,7 @@ def _bin_weights_summary(result):
 
 def _curvature_summary(result):
     """The Godambe adjustment's information ratios (1: the Whittle curvature was right), or ``None``."""
-    from .likelihood import CURVATURE_MAX_RATIO
+    from .likelihood import CURVATURE_MAX_RATIO, SANDWICH_MAX_SPREAD
 
     r = getattr(result, "curvature_ratios", None)
     if r is None:
@@ -242,7 +242,9 @@ def _curvature_summary(result):
     if kind == "sandwich":
         spread = result.sandwich_spread
         out.update(applied=result.theta_unadjusted is not None, mapped_outside_prior=result.sandwich_outside,
-                   draws_spread_max=float(np.max(spread)) if spread is not None and len(spread) else None)
+                   draws_spread_max=float(np.max(spread)) if spread is not None and len(spread) else None,
+                   # directions the map left alone: the draws there are wider than the mode's Gaussian
+                   wide_directions_left_alone=int(np.sum(spread > SANDWICH_MAX_SPREAD)) if spread is not None else 0)
     return out
 
 

@@ -383,7 +383,7 @@ def fit_signal(
         draws_cov = np.cov(flat.T)
         with threadpool_limits(limits=1, user_api="blas"):
             sandwich, result.curvature_ratios = model.sandwich_map(best, draws_cov=draws_cov)
-            # recorded, not acted on yet: how far the draws are from the mode's Gaussian where the map acts
+            # how far the draws are from the mode's Gaussian where the map may act (it skips the wide directions)
             result.sandwich_spread = model.sandwich_spread(best, draws_cov)
         mapped = center + (theta - center) @ sandwich.T
         out_of_support = ~np.isfinite(model.log_prior(mapped.reshape(flat.shape))).reshape(theta.shape[:2])
