@@ -403,10 +403,17 @@ def test_sandwich_card_records_the_unadjusted_ranks_too(tmp_path):
     s = run_calibration(p, 2, tmp_path / "out", seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False)
     assert s["unadjusted"]["n_simulations"] == 2
     assert set(s["unadjusted"]["parameters"]) == set(s["parameters"])
+    wide = []
     for rec in (json.loads(f.read_text()) for f in sorted((tmp_path / "out" / "sims").glob("sim_*.json"))):
         assert rec["status"] == "ok" and set(rec["unadjusted"]) == set(rec["parameters"])
         assert rec["curvature_ratios"] and min(rec["curvature_ratios"]) >= 1.0
         for name in ("omega0", "gamma"):
             adj, raw = rec["parameters"][name], rec["unadjusted"][name]
             assert adj["q95"] - adj["q05"] <= (raw["q95"] - raw["q05"]) * 1.001
-    assert "Without the curvature adjustment" in (tmp_path / "out" / "index.html").read_text()
+        # the map acts only in the directions whose draws are close to the mode's Gaussian
+        spread = np.asarray(rec["sandwich"]["draws_spread"])
+        assert len(rec["curvature_ratios"]) == np.sum(spread <= s["sandwich"]["max_spread"])
+        wide.append(int(np.sum(spread > s["sandwich"]["max_spread"])))
+    assert s["sandwich"]["n_simulations"] == 2 and s["sandwich"]["n_with_wide_directions"] == sum(w > 0 for w in wide)
+    page = (tmp_path / "out" / "index.html").read_text()
+    assert "Without the curvature adjustment" in page and "The map was applied in" in page

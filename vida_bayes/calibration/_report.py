@@ -187,10 +187,16 @@ def _regime_table(regimes: dict) -> str:
     return f"<table><tr><th>parameter</th>{head}</tr>{rows}</table>"
 
 
-def _unadjusted_table(raw: dict | None) -> str:
+def _unadjusted_table(raw: dict | None, sandwich: dict | None = None) -> str:
     """The same fits before the sandwich map (``summary["unadjusted"]``), or nothing."""
     if not raw:
         return ""
+    gate = ""
+    if sandwich:
+        gate = (f" The map was applied in {sandwich['n_applied']} of {sandwich['n_simulations']} fits; "
+                f"{sandwich['n_with_wide_directions']} had directions where the draws were over {sandwich['max_spread']:g} times "
+                f"wider (in variance) than the mode's Gaussian, which it left alone "
+                f"({sandwich['wide_directions_mean']:.1f} of {sandwich['informed_directions_mean']:.1f} informed directions on average).")
     rows = "".join(
         f"<tr><td>{html.escape(name)}</td><td>{_fmt(s['uniformity_p'], '.3g')}</td>"
         + "".join(f"<td>{_fmt(s['coverage'][str(lv)], '.3f')}</td>" for lv in LEVELS)
@@ -199,7 +205,7 @@ def _unadjusted_table(raw: dict | None) -> str:
     )
     return f"""<h2>Without the curvature adjustment</h2>
 <p>The same {raw['n_simulations']} fits' draws before the sandwich map (<code>[likelihood] curvature_adjustment</code>),
-ranked the same way: what the card gives without it.</p>
+ranked the same way: what the card gives without it.{gate}</p>
 <table><tr><th>parameter</th><th>KS p</th>{''.join(f'<th>{lv:.0%}</th>' for lv in LEVELS)}</tr>{rows}</table>"""
 
 
@@ -252,7 +258,7 @@ binomial interval around the nominal rate. Coverage cells show the observed rate
 <table><tr><th>parameter</th><th>KS p</th><th>χ² p</th>{''.join(f'<th>{lv:.0%}</th>' for lv in LEVELS)}<th>shape</th></tr>
 {''.join(rows)}</table>
 <ul>{acc}</ul>
-{_unadjusted_table(summary.get("unadjusted"))}
+{_unadjusted_table(summary.get("unadjusted"), summary.get("sandwich"))}
 <h2>Coverage by record length against the decay time</h2>
 <p>90 % coverage in records holding fewer than / at least {DECAYS_SPLIT:g} amplitude decay times γT/2 (by the true γ).
 The Whittle likelihood is asymptotic: a record short against a light damping's decay time is where it is
@@ -315,6 +321,20 @@ def write_report(out, card, cfg: dict, n_sims: int, provenance: dict) -> dict:
     if raw:
         # the same fits' draws before the curvature adjustment's map: the card without it, for comparison
         summary["unadjusted"] = {"n_simulations": len(raw), "parameters": summarise(raw, names)}
+    sandwiched = [r["sandwich"] for r in ok if "sandwich" in r]
+    if sandwiched:
+        from ..fit.likelihood import SANDWICH_MAX_SPREAD
+
+        wide = [int(np.sum(np.asarray(s.get("draws_spread", []), dtype=float) > SANDWICH_MAX_SPREAD)) for s in sandwiched]
+        summary["sandwich"] = {
+            "n_simulations": len(sandwiched),
+            "n_applied": int(sum(bool(s["applied"]) for s in sandwiched)),
+            # directions whose draws are wider than the mode's Gaussian allows: the map leaves them alone
+            "max_spread": SANDWICH_MAX_SPREAD,
+            "n_with_wide_directions": int(sum(w > 0 for w in wide)),
+            "wide_directions_mean": float(np.mean(wide)),
+            "informed_directions_mean": float(np.mean([len(s.get("draws_spread", [])) for s in sandwiched])),
+        }
     files = _plots(out, names, ok, cfg["n_rank_draws"])
     write_text_atomic(out / "ranks.csv", _ranks_csv(names, records))
     write_json_atomic(out / "summary.json", summary)
