@@ -4,6 +4,7 @@
     python benchmarks/bench_fit.py fit          # wall time and ESS/s of `vida fit` vs celerite2 + emcee
     python benchmarks/bench_fit.py scaling      # per-step cost for N = 1800, 18000, 180000
     python benchmarks/bench_fit.py accuracy [--sims 50]   # posterior vs the paper's estimator
+    python benchmarks/bench_fit.py medians [--records 8]  # omega0, gamma medians vs celerite2 + emcee, several records
 
 Each writes reports/bench_fit_<part>.md (merged into reports/benchmarks.md).
 """
@@ -50,6 +51,37 @@ def _celerite_loglike(y, dt, sigma):
         return gp.log_likelihood(y)
 
     return ll
+
+
+def _celerite_emcee(r, seed=0):
+    """celerite2's SHOTerm GP + emcee (stretch move, 32 walkers × 3000 steps) on the record ``r``.
+
+    Returns ``(omega0, gamma, sigma_noise, wall_s, tau)``: the chains after a burn-in of 3 tau
+    (steps, walkers), the wall time from the import of celerite2 to the chain, and the largest tau.
+    """
+    t0 = time.perf_counter()
+    import celerite2  # noqa: F401
+    import emcee
+
+    ll = _celerite_loglike(r.y, 1 / FPS, 0.05)
+
+    def logp(p):
+        log_s0, log_w0, log_q, log_sig = p
+        if not (-10 < log_s0 < 20 and np.log(0.9) < log_w0 < np.log(38) and np.log(1.6) < log_q < np.log(50) and -6 < log_sig < 1.1):
+            return -np.inf
+        v = ll(*p)
+        return v if np.isfinite(v) else -np.inf
+
+    rng = np.random.default_rng(seed)
+    p0 = np.array([3.0, np.log(5.0), np.log(6.0), np.log(0.05)]) + 1e-3 * rng.standard_normal((32, 4))
+    sampler = emcee.EnsembleSampler(32, 4, logp)
+    sampler.random_state = np.random.RandomState(seed).get_state()
+    sampler.run_mcmc(p0, 3000, progress=False)
+    tau = float(np.max(sampler.get_autocorr_time(tol=0)))
+    chain = sampler.get_chain(discard=int(3 * tau))
+    wall = time.perf_counter() - t0
+    w0 = np.exp(chain[:, :, 1])
+    return w0, w0 / np.exp(chain[:, :, 2]), np.exp(chain[:, :, 3]), wall, tau
 
 
 def _per_call(f, reps, rounds=5):
@@ -147,32 +179,7 @@ def fit():
         rows.append((wall, ess, rhat, s["parameters"]["omega0"]["q50"], s["parameters"]["omega0"]["sd"],
                      s["parameters"]["gamma"]["q50"], s["parameters"]["gamma"]["sd"]))
     # reference: celerite2 + emcee (stretch move, 32 walkers, 4 parameters), burn-in included
-    t0 = time.perf_counter()
-    import celerite2  # noqa: F401
-    import emcee
-
-    ll = _celerite_loglike(r.y, 1 / FPS, 0.05)
-
-    def logp(p):
-        log_s0, log_w0, log_q, log_sig = p
-        if not (-10 < log_s0 < 20 and np.log(0.9) < log_w0 < np.log(38) and np.log(1.6) < log_q < np.log(50) and -6 < log_sig < 1.1):
-            return -np.inf
-        v = ll(*p)
-        return v if np.isfinite(v) else -np.inf
-
-    rng = np.random.default_rng(0)
-    p0 = np.array([3.0, np.log(5.0), np.log(6.0), np.log(0.05)]) + 1e-3 * rng.standard_normal((32, 4))
-    sampler = emcee.EnsembleSampler(32, 4, logp)
-    sampler.random_state = np.random.RandomState(0).get_state()
-    sampler.run_mcmc(p0, 3000, progress=False)
-    tau = float(np.max(sampler.get_autocorr_time(tol=0)))
-    burn = int(3 * tau)
-    chain = sampler.get_chain(discard=burn)
-    wall_c = time.perf_counter() - t0
-    w0 = np.exp(chain[:, :, 1])
-    q = np.exp(chain[:, :, 2])
-    gam = w0 / q
-    sig = np.exp(chain[:, :, 3])
+    w0, gam, sig, wall_c, tau = _celerite_emcee(r)
     ess_c = min(float(az.ess(np.swapaxes(a, 0, 1), method="bulk")) for a in (w0, gam, sig))
     rhat_c = max(float(az.rhat(np.swapaxes(a, 0, 1))) for a in (w0, gam, sig))
     ours = np.array(rows)
@@ -272,10 +279,47 @@ def accuracy(n_sims=50):
     _write("accuracy", text)
 
 
+def medians(n_records=8):
+    """Posterior medians of omega0 and gamma, vida fit against celerite2 + emcee, over several white-force records.
+
+    Both models are right on these records (a white force, white noise), so their posteriors should agree;
+    one record's difference mixes any systematic one with that record's own (the two likelihoods weigh
+    the data differently), which only several records separate.
+    """
+    from vida_bayes.fit.run import fit_signal
+
+    card = load_card(ROOT / "models" / "generic_oscillator.toml")
+    rows = []
+    for rec in range(5, 5 + n_records):
+        r = simulate_oscillator(2 * np.pi * 0.8, 0.4, white_psd(300.0), 60, FPS, 0.05, rng=rec)
+        res = fit_signal(r.y, 1 / FPS, card, seed=0, progress=False)
+        ours = {"omega0": np.exp(res.theta[..., 0]).ravel(), "gamma": np.exp(res.theta[..., 1]).ravel()}
+        w0, gam, *_ = _celerite_emcee(r)
+        ref = {"omega0": w0.ravel(), "gamma": gam.ravel()}
+        rows.append({k: (np.median(ours[k]), np.median(ref[k]), np.std(ref[k]), np.std(ours[k])) for k in ours})
+    diff = {k: np.array([(a - b) / c for a, b, c, _ in (row[k] for row in rows)]) for k in ("omega0", "gamma")}
+    width = {k: np.array([d / c for _, _, c, d in (row[k] for row in rows)]) for k in ("omega0", "gamma")}
+    text = (
+        f"White-force records (f0 0.8 Hz, γ 0.4 1/s, σ_noise 0.05 px, 60 s at 30 fps; simulator seeds 5–{4 + n_records}), "
+        "vida fit (generic card, seed 0) against celerite2 + emcee (32 walkers × 3000 steps) on each. "
+        "Difference of the posterior medians in celerite2's posterior sd; sd ratio vida / celerite2.\n\n"
+        "| record seed | omega0 difference | gamma difference | omega0 sd ratio | gamma sd ratio |\n|---|---|---|---|---|\n"
+        + "\n".join(f"| {5 + i} | {diff['omega0'][i]:+.2f} | {diff['gamma'][i]:+.2f} | {width['omega0'][i]:.2f} | {width['gamma'][i]:.2f} |"
+                    for i in range(n_records))
+        + "\n\n"
+        + "\n".join(f"{k}: mean difference {diff[k].mean():+.2f} sd (standard error {diff[k].std(ddof=1) / np.sqrt(n_records):.2f}), "
+                    f"RMS {np.sqrt(np.mean(diff[k] ** 2)):.2f}, largest |difference| {np.abs(diff[k]).max():.2f}; "
+                    f"within 0.3 sd on {int(np.sum(np.abs(diff[k]) <= 0.3))} of {n_records} records." for k in diff)
+    )
+    _write("medians", text)
+
+
 if __name__ == "__main__":
     part = sys.argv[1] if len(sys.argv) > 1 else "likelihood"
     if part == "accuracy":
         n = int(sys.argv[sys.argv.index("--sims") + 1]) if "--sims" in sys.argv else 50
         accuracy(n)
+    elif part == "medians":
+        medians(int(sys.argv[sys.argv.index("--records") + 1]) if "--records" in sys.argv else 8)
     else:
         {"likelihood": likelihood, "fit": fit, "scaling": scaling}[part]()
