@@ -19,7 +19,7 @@ def row(folder: Path) -> str:
     prov = s["provenance"]
     hist = json.loads((folder / "history.json").read_text()) if (folder / "history.json").is_file() else []
     wall = sum(h.get("this_invocation", {}).get("wall_time_s", 0.0) for h in hist)
-    executors = sorted({h.get("executor", "?") for h in hist if "executor" in h})
+    executors = sorted({str(h["executor"]) for h in hist if h.get("executor")})
     params = s["parameters"]
     cov = {k: v["coverage"]["0.9"] for k, v in params.items()}
     band = next(iter(params.values()))["coverage_detail"]["0.9"]["accept99"]
