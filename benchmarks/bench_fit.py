@@ -309,7 +309,12 @@ def medians(n_records=8):
         + "\n\n"
         + "\n".join(f"{k}: mean difference {diff[k].mean():+.2f} sd (standard error {diff[k].std(ddof=1) / np.sqrt(n_records):.2f}), "
                     f"RMS {np.sqrt(np.mean(diff[k] ** 2)):.2f}, largest |difference| {np.abs(diff[k]).max():.2f}; "
-                    f"within 0.3 sd on {int(np.sum(np.abs(diff[k]) <= 0.3))} of {n_records} records." for k in diff)
+                    f"within 0.3 sd on {int(np.sum(np.abs(diff[k]) <= 0.3))} of {n_records} records; "
+                    f"expected RMS if vida's posterior holds a part of the GP's information, "
+                    f"sqrt(mean(sd ratio² − 1)) = {np.sqrt(max(np.mean(width[k] ** 2 - 1), 0.0)):.2f}." for k in diff)
+        + "\n\n(For nested information the medians' difference has variance about sd_vida² − sd_GP²: the free force "
+        "spectrum and the Whittle likelihood cost information, so one record's difference is not expected to be "
+        "below 0.3 sd; its mean over records is the check for a systematic shift.)"
     )
     _write("medians", text)
 
