@@ -277,9 +277,10 @@ def test_cli_mixing_refused(capsys, card_path, sbc_ok, tmp_path):
     assert rc == 2 and len(err.splitlines()) == 1 and "different calibration run" in err
 
 
-@pytest.mark.parametrize("signame", ["SIGINT", "SIGTERM"])
-def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_path, signame):
-    """Ctrl-C (SIGINT) and `kill` (SIGTERM) both stop at once, keep what finished and write the report."""
+@pytest.mark.parametrize("signame, jobs", [("SIGINT", 2), ("SIGTERM", 2), ("SIGTERM", 1)])
+def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_path, signame, jobs):
+    """Ctrl-C (SIGINT) and `kill` (SIGTERM) both stop at once, keep what finished and write the report;
+    in a serial run the signal lands inside a fit, and emcee's dump of the walkers stays out of it."""
     import signal
     import subprocess
     import sys
@@ -287,7 +288,7 @@ def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_pat
     out = tmp_path / "interrupted"
     # faulthandler: a run that does not stop is sent SIGABRT and its threads' stacks end up in the message
     cmd = [sys.executable, "-X", "faulthandler", "-c", "from vida_bayes.cli import main; raise SystemExit(main())", "calibrate",
-           "--model", str(card_path), "--sims", "40", "--jobs", "2", "--seed", str(SEED),
+           "--model", str(card_path), "--sims", "40", "--jobs", str(jobs), "--seed", str(SEED),
            "--duration", str(DURATION), "--fps", str(FPS), "--no-progress", "--out", str(out)]
     def interactive_signals():
         # as a program started from a terminal: SIGINT handled, not blocked. A test worker can pass on
@@ -295,6 +296,7 @@ def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_pat
         signal.signal(signal.SIGINT, signal.SIG_DFL)
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
 
+    started = time.time()
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=interactive_signals)
     try:
         deadline = time.time() + 120
@@ -303,10 +305,13 @@ def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_pat
         assert proc.poll() is None, "the run ended before it could be interrupted"
         with open(f"/proc/{proc.pid}/status") as fh:  # for the message below: ignored / blocked signals
             masks = [line.strip() for line in fh if line.startswith(("SigIgn", "SigBlk", "SigCgt"))]
+        if jobs == 1:  # into the middle of the next fit, where the sampler spends its time
+            time.sleep(0.5 * np.median([json.loads(p.read_text())["elapsed_s"] for p in (out / "sims").glob("sim_*.json")]))
         proc.send_signal(getattr(signal, signame))
         t0 = time.time()
+        until_two_records = t0 - started
         try:
-            _, err = proc.communicate(timeout=30)
+            out_text, err = proc.communicate(timeout=30)
         except subprocess.TimeoutExpired:
             proc.send_signal(signal.SIGABRT)
             try:
@@ -319,9 +324,11 @@ def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_pat
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 130, (err, masks)
-    assert "interrupted" in err and "Traceback" not in err
-    assert stopped_in < 10
+    assert "interrupted" in err and "Traceback" not in err and "emcee" not in out_text + err, (out_text, err)
     kept = sorted((out / "sims").glob("sim_*.json"))
+    # at once: measured 4-8 s with the cores shared by two other fits (starting and finishing two
+    # simulations took 9-20 s there). On a machine loaded further both grow, hence the second bound.
+    assert stopped_in < max(10.0, until_two_records), (stopped_in, until_two_records)
     assert 2 <= len(kept) < 40
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n_simulations"] == len(kept)

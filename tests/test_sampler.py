@@ -196,3 +196,64 @@ def test_find_map_reaches_the_mode_of_a_large_log_posterior_near_its_support_edg
     assert np.allclose(best, mode, atol=1e-4), best
     assert best_lp == pytest.approx(17000.0, abs=1e-6)
 
+
+
+@pytest.mark.parametrize("broken", [False, True])
+def test_a_signal_inside_the_likelihood_stops_the_sampler_between_steps_without_emcee_s_dump(capfd, monkeypatch, broken):
+    """`kill` (SIGTERM, which `vida calibrate` turns into KeyboardInterrupt) landing inside a likelihood
+    call: the sampler stops with KeyboardInterrupt and emcee's wrapper prints nothing.  Holding no
+    signal (the broken variant) lets the exception out of the likelihood, and emcee prints the walkers'
+    parameters and a traceback."""
+    import os
+    import signal
+
+    from vida_bayes.cards import SamplerSettings
+    from vida_bayes.fit import sampler as sampler_mod
+
+    if broken:
+        monkeypatch.setattr(sampler_mod._InterruptsBetweenSteps, "_SIGNALS", ())
+    calls = {"n": 0}
+
+    def log_prob(x):
+        calls["n"] += 1
+        if calls["n"] == 150:  # in the main run, after the warm-up
+            os.kill(os.getpid(), signal.SIGTERM)
+            sum(range(10_000))  # the handler runs here, inside the likelihood
+        return gaussian_log_prob(x)
+
+    def terminate(signum, frame):
+        raise KeyboardInterrupt
+
+    before = signal.signal(signal.SIGTERM, terminate)
+    try:
+        p0 = MEAN + 0.1 * np.random.default_rng(1).standard_normal((16, 3))
+        with pytest.raises(KeyboardInterrupt):
+            sampler_mod.run_emcee(log_prob, p0, SamplerSettings(min_steps=2000, max_steps=2000, check_every=500), seed=1, progress=False)
+        assert signal.getsignal(signal.SIGTERM) is terminate  # the sampler put the handler back
+    finally:
+        signal.signal(signal.SIGTERM, before)
+    out, err = capfd.readouterr()
+    assert ("emcee: Exception" in out + err) == broken, (out, err)
+    assert calls["n"] < 160  # stopped within a few evaluations of the signal
+
+
+def test_a_reseeded_walker_does_not_mark_the_run_as_sampled_in_floor_coordinates(monkeypatch):
+    """A walker re-seeded in the warm-up, on a target without floor coordinates: the run says it
+    sampled in ``theta``.  (The re-seeding once overwrote the coordinates object, and the summary then
+    described the noise-floor move for a boat's fit.)"""
+    from vida_bayes.cards import SamplerSettings
+    from vida_bayes.fit import sampler as sampler_mod
+
+    found = sampler_mod.find_stuck_walkers
+    calls = {"n": 0}
+
+    def walker_0_stuck_in_the_first_stage(log_prob_post, acceptance, **kw):
+        calls["n"] += 1
+        stuck, info = found(log_prob_post, acceptance, **kw)
+        return (np.union1d(stuck, [0]) if calls["n"] == 1 else stuck), info
+
+    monkeypatch.setattr(sampler_mod, "find_stuck_walkers", walker_0_stuck_in_the_first_stage)
+    p0 = MEAN + 0.3 * np.random.default_rng(4).standard_normal((16, 3))
+    run = sampler_mod.run_emcee(gaussian_log_prob, p0, SamplerSettings(min_steps=400, max_steps=400, check_every=200), seed=4, progress=False)
+    assert run.n_reset >= 1
+    assert not run.floor_coordinates

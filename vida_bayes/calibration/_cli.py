@@ -35,13 +35,24 @@ def run(args) -> int:
         raise VidaInputError(f"--sims must be >= 1, got {args.sims}")
     import signal
 
-    def _terminate(signum, frame):  # `kill PID` stops like Ctrl-C: finished simulations kept, report written
+    from .._interrupts import preload
+    from ..cards import load_card
+
+    card = load_card(args.model)  # card errors before any work
+    preload()
+    stop_requested = []
+
+    def _stop(signum, frame):
+        # Ctrl-C, and `kill PID` alike: finished simulations kept, report written.  Remembered as
+        # well, in case a library swallows the KeyboardInterrupt: the run then stops after the
+        # simulation in progress
+        stop_requested.append(signum)
         raise KeyboardInterrupt
 
-    signal.signal(signal.SIGTERM, _terminate)
+    previous = {signum: signal.signal(signum, _stop) for signum in (signal.SIGINT, signal.SIGTERM)}
     try:
         s = run_calibration(
-            args.model,
+            card,
             args.sims,
             args.out,
             seed=args.seed,
@@ -51,6 +62,7 @@ def run(args) -> int:
             dask=args.dask,
             progress=not args.no_progress,
             command=args._argv,
+            should_stop=lambda: bool(stop_requested),
         )
     except KeyboardInterrupt:
         # the finished simulations and the report are on disk. Exit at once: a worker stopped while
@@ -60,6 +72,9 @@ def run(args) -> int:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(130)
+    finally:  # called in-process (tests, notebooks): leave the caller's handlers as they were
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
     worst = min(s["parameters"].items(), key=lambda kv: (kv[1]["uniformity_p"] if kv[1]["uniformity_p"] is not None else 1.0))
     print(
         f"{s['n_simulations']} simulations ({s['n_failed']} failed, {s['n_new']} new in {s['wall_time_s']:.0f} s); "

@@ -258,6 +258,7 @@ def run_calibration(
     progress: bool = True,
     command: list | None = None,
     report: bool = True,
+    should_stop=None,
     _miscalibrate: float = 1.0,
 ) -> dict:
     """Run (or continue) a simulation-based calibration and write its report.
@@ -282,6 +283,9 @@ def run_calibration(
         An existing client (instead of ``dask``).
     progress : bool
         tqdm bar on stderr.
+    should_stop : callable, optional
+        Asked after each finished simulation; ``True`` stops the run as Ctrl-C does
+        (the CLI's answer to a signal whose ``KeyboardInterrupt`` a library swallowed).
     _miscalibrate : float
         Test hook: the fit's likelihood uses ``_miscalibrate`` × the noise variance.
 
@@ -355,6 +359,8 @@ def run_calibration(
                 bar.update(1)
                 if n_fail:
                     bar.set_postfix(failed=n_fail)
+            if should_stop is not None and should_stop():
+                raise KeyboardInterrupt
     except KeyboardInterrupt:
         interrupted = True
     finally:

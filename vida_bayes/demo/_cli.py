@@ -27,6 +27,9 @@ def run(args) -> int:
 
     if args.draws < 1:
         raise VidaInputError("--draws must be >= 1")
+    from .._interrupts import preload
+
+    preload()  # Ctrl-C then never lands inside an import the fits would make
     print("vida demo: rendering two synthetic videos with known truth, then track -> fit -> report -> synth",
           flush=True)
     res = run_demo(args.out, seed=args.seed, progress=sys.stderr.isatty(), command=args._argv, draws=args.draws,

@@ -43,6 +43,10 @@ def run(args) -> int:
     from .api import fit
 
     card = load_card(args.model)  # card errors before any work
+    if args.method != "paper":
+        from .._interrupts import preload
+
+        preload()  # Ctrl-C then never lands inside an import the sampler would make
     f0_range = _pair(args.f0_range, "--f0-range") if args.f0_range else None
     reference = _pair(args.reference_wind, "--reference-wind") if args.reference_wind else None
     result, summary = fit(

@@ -20,7 +20,9 @@
 """
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 import warnings
 from dataclasses import dataclass, field
 
@@ -65,6 +67,59 @@ class SamplerRun:
     independence_acceptance: float = 0.0
     independence_weight: float = 0.0
     floor_coordinates: bool = False
+
+
+class _InterruptsBetweenSteps:
+    """Hold Ctrl-C and SIGTERM while emcee evaluates the walkers; act on them between steps.
+
+    emcee's likelihood wrapper catches every exception, ``KeyboardInterrupt``
+    included, and prints the walkers' parameters and a traceback before
+    re-raising.  A signal that lands inside a likelihood call would put that
+    dump on the user's terminal.  Here the signal is only recorded; after the
+    step in progress (milliseconds) the handler that was installed before is
+    called, so Ctrl-C still raises ``KeyboardInterrupt``, from this frame.
+    Signals whose handler is not a Python function (ignored, default) and
+    threads other than the main one are left as they are.
+    """
+
+    _SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self):
+        self._previous = {}
+        self._pending = None
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for signum in self._SIGNALS:
+                handler = signal.getsignal(signum)
+                if callable(handler):
+                    self._previous[signum] = handler
+                    signal.signal(signum, self._record)
+        return self
+
+    def _record(self, signum, frame):
+        if self._pending is None:
+            self._pending = (signum, frame)
+
+    def check(self):
+        """Run the handler the recorded signal had before (Ctrl-C's raises ``KeyboardInterrupt``)."""
+        if self._pending is not None:
+            signum, frame = self._pending
+            self._pending = None
+            self._previous[signum](signum, frame)
+
+    def __exit__(self, *exc):
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+        self._previous = {}
+        return False
+
+
+def _advance(sampler, state, steps: int, interrupts: _InterruptsBetweenSteps):
+    """``sampler.run_mcmc(state, steps)``, one step at a time so that a signal stops it between steps."""
+    for state in sampler.sample(state, iterations=steps):
+        interrupts.check()
+    return state
 
 
 #: the optimiser's objective outside the prior's support (nats above the start)
@@ -424,77 +479,78 @@ def run_emcee(
         floor = coords.split_move(ndim)
     to_theta = coords.from_sampling if coords is not None else np.asarray
     state = emcee.State(p0, random_state=np.random.RandomState(seed % (2**32)).get_state())
-    # warm-up, discarded: walkers that start in a poorly identified corner (e.g. a high-frequency
-    # force knot standing in for tracking noise) can stay stranded; re-seed them from the others
-    n_reset = 0
-    proposal, weight, accept = None, 0.0, 0.0
-    stage_steps = min(settings.check_every, WARMUP_STAGE_STEPS)
-    for stage in range(MAX_WARMUP_STAGES):
+    with _InterruptsBetweenSteps() as interrupts:
+        # warm-up, discarded: walkers that start in a poorly identified corner (e.g. a high-frequency
+        # force knot standing in for tracking noise) can stay stranded; re-seed them from the others
+        n_reset = 0
+        proposal, weight, accept = None, 0.0, 0.0
+        stage_steps = min(settings.check_every, WARMUP_STAGE_STEPS)
+        for stage in range(MAX_WARMUP_STAGES):
+            sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, moves=_moves(proposal, weight, floor), vectorize=True)
+            state = _advance(sampler, state, stage_steps, interrupts)
+            warm_chain = sampler.get_chain(discard=stage_steps // 2)
+            warm = sampler.get_log_prob(discard=stage_steps // 2)
+            moved = np.any(np.diff(warm_chain, axis=0) != 0, axis=2).mean(axis=0)
+            stuck, _ = find_stuck_walkers(warm, moved)
+            good = np.setdiff1d(np.arange(n_walkers), stuck)
+            previous, proposal = proposal, StudentTProposal.from_chain(warm_chain, good)
+            if len(stuck):
+                donors = np.random.RandomState(seed % (2**32) + 1 + stage).choice(good, size=len(stuck))
+                reseeded = state.coords.copy()
+                reseeded[stuck] = reseeded[donors] + 1e-6 * np.random.RandomState(seed % (2**32) + 2 + stage).standard_normal((len(stuck), ndim))
+                state = emcee.State(reseeded, random_state=state.random_state)
+                n_reset += len(stuck)
+            rng_acc = np.random.RandomState(seed % (2**32) + 10 + stage)
+            accept = expected_acceptance(proposal, log_prob, state.coords[good], None, rng_acc)
+            weight = independence_weight(accept)
+            # the warm-up ends once the ensemble has settled: two stages that agree on the posterior's
+            # location and spread (a slowly spreading ensemble would fit too narrow a proposal)
+            if stage >= 1 and not len(stuck) and previous.agrees_with(proposal):
+                break
         sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, moves=_moves(proposal, weight, floor), vectorize=True)
-        state = sampler.run_mcmc(state, stage_steps, progress=False)
-        warm_chain = sampler.get_chain(discard=stage_steps // 2)
-        warm = sampler.get_log_prob(discard=stage_steps // 2)
-        moved = np.any(np.diff(warm_chain, axis=0) != 0, axis=2).mean(axis=0)
-        stuck, _ = find_stuck_walkers(warm, moved)
-        good = np.setdiff1d(np.arange(n_walkers), stuck)
-        previous, proposal = proposal, StudentTProposal.from_chain(warm_chain, good)
-        if len(stuck):
-            donors = np.random.RandomState(seed % (2**32) + 1 + stage).choice(good, size=len(stuck))
-            coords = state.coords.copy()
-            coords[stuck] = coords[donors] + 1e-6 * np.random.RandomState(seed % (2**32) + 2 + stage).standard_normal((len(stuck), ndim))
-            state = emcee.State(coords, random_state=state.random_state)
-            n_reset += len(stuck)
-        rng_acc = np.random.RandomState(seed % (2**32) + 10 + stage)
-        accept = expected_acceptance(proposal, log_prob, state.coords[good], None, rng_acc)
-        weight = independence_weight(accept)
-        # the warm-up ends once the ensemble has settled: two stages that agree on the posterior's
-        # location and spread (a slowly spreading ensemble would fit too narrow a proposal)
-        if stage >= 1 and not len(stuck) and previous.agrees_with(proposal):
-            break
-    sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, moves=_moves(proposal, weight, floor), vectorize=True)
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
 
-        bar = tqdm(total=settings.max_steps, desc=label, unit="step", file=sys.stderr, leave=False, dynamic_ncols=True)
-    history = []
-    tau_prev = None
-    converged = False
-    n = 0
-    tau = np.full(ndim, np.nan)
-    try:
-        while n < settings.max_steps:
-            chunk = min(settings.check_every, settings.max_steps - n)
-            state = sampler.run_mcmc(state, chunk, progress=False)
-            n += chunk
-            if bar is not None:
-                bar.update(chunk)
-            # estimate tau on the chain after its first quarter (start-up transient)
-            chain = to_theta(sampler.get_chain(discard=n // 4))
-            tau = _autocorr_time(chain)
-            tmax = float(np.nanmax(tau)) if np.all(np.isfinite(tau)) else np.inf
-            history.append((n, tmax))
-            if bar is not None:
-                bar.set_postfix(tau=f"{tmax:.0f}", need=f"{settings.tau_multiple * tmax:.0f}")
-            # stability of the largest tau, which sets the length (per-coordinate estimates of a
-            # short tau fluctuate by more than 5 % at any length)
-            stable = tau_prev is not None and abs(tmax - tau_prev) <= settings.tau_rtol * tmax
-            if n >= settings.min_steps and np.isfinite(tmax) and n >= settings.tau_multiple * tmax and stable:
-                burn = int(min(max(3 * tmax, n // 10), n // 2))
-                post = to_theta(sampler.get_chain(discard=burn))
-                moved = np.any(np.diff(post, axis=0) != 0, axis=2).mean(axis=0)
-                stuck, _ = find_stuck_walkers(sampler.get_log_prob(discard=burn), moved)
-                keep = np.setdiff1d(np.arange(n_walkers), stuck)
-                rhat = _max_rhat(post[:, keep, :3])
+            bar = tqdm(total=settings.max_steps, desc=label, unit="step", file=sys.stderr, leave=False, dynamic_ncols=True)
+        history = []
+        tau_prev = None
+        converged = False
+        n = 0
+        tau = np.full(ndim, np.nan)
+        try:
+            while n < settings.max_steps:
+                chunk = min(settings.check_every, settings.max_steps - n)
+                state = _advance(sampler, state, chunk, interrupts)
+                n += chunk
                 if bar is not None:
-                    bar.set_postfix(tau=f"{tmax:.0f}", rhat=f"{rhat:.3f}")
-                if rhat <= rhat_target:
-                    converged = True
-                    break
-            tau_prev = tmax
-    finally:
-        if bar is not None:
-            bar.close()
+                    bar.update(chunk)
+                # estimate tau on the chain after its first quarter (start-up transient)
+                chain = to_theta(sampler.get_chain(discard=n // 4))
+                tau = _autocorr_time(chain)
+                tmax = float(np.nanmax(tau)) if np.all(np.isfinite(tau)) else np.inf
+                history.append((n, tmax))
+                if bar is not None:
+                    bar.set_postfix(tau=f"{tmax:.0f}", need=f"{settings.tau_multiple * tmax:.0f}")
+                # stability of the largest tau, which sets the length (per-coordinate estimates of a
+                # short tau fluctuate by more than 5 % at any length)
+                stable = tau_prev is not None and abs(tmax - tau_prev) <= settings.tau_rtol * tmax
+                if n >= settings.min_steps and np.isfinite(tmax) and n >= settings.tau_multiple * tmax and stable:
+                    burn = int(min(max(3 * tmax, n // 10), n // 2))
+                    post = to_theta(sampler.get_chain(discard=burn))
+                    moved = np.any(np.diff(post, axis=0) != 0, axis=2).mean(axis=0)
+                    stuck, _ = find_stuck_walkers(sampler.get_log_prob(discard=burn), moved)
+                    keep = np.setdiff1d(np.arange(n_walkers), stuck)
+                    rhat = _max_rhat(post[:, keep, :3])
+                    if bar is not None:
+                        bar.set_postfix(tau=f"{tmax:.0f}", rhat=f"{rhat:.3f}")
+                    if rhat <= rhat_target:
+                        converged = True
+                        break
+                tau_prev = tmax
+        finally:
+            if bar is not None:
+                bar.close()
     chain = to_theta(sampler.get_chain())
     lp = sampler.get_log_prob()
     tmax = float(np.nanmax(tau)) if np.all(np.isfinite(tau)) else n / 10.0
