@@ -342,6 +342,23 @@ def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_pat
     assert not [p for p in out.rglob("*") if ".tmp" in p.name]
 
 
+def test_a_stop_request_ends_the_run_after_the_simulation_in_progress(card_path, sbc_ok, tmp_path):
+    """The CLI's fallback for a KeyboardInterrupt that a library swallowed: ``should_stop`` answering
+    True after a finished simulation stops the run there, as Ctrl-C does (records kept, report written)."""
+    out_pool, _ = sbc_ok
+    out = tmp_path / "stopped"
+    (out / "sims").mkdir(parents=True)
+    shutil.copy(out_pool / "run.json", out / "run.json")
+    for i in (0, 1):
+        shutil.copy(out_pool / "sims" / f"sim_{i:05d}.json", out / "sims")
+    with pytest.raises(KeyboardInterrupt):
+        run_calibration(card_path, 5, out, seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False,
+                        should_stop=lambda: True)
+    assert sorted(p.name for p in (out / "sims").glob("sim_*.json")) == [f"sim_{i:05d}.json" for i in range(3)]
+    assert json.loads((out / "summary.json").read_text())["n_simulations"] == 3
+    assert json.loads((out / "history.json").read_text())[-1]["this_invocation"]["interrupted"] is True
+
+
 @pytest.mark.parametrize("name", ["sailboat_pitch", "cantilever_tree_vonkarman", "cantilever_tree"])
 def test_phenomenon_cards_draw_their_own_parameters_and_force(name):
     """A phenomenon card's calibration draws the hull / sea / wind parameters too, and forces the
