@@ -113,6 +113,14 @@ def test_bad_inputs(sim_dir, tmp_path, capsys):
     (tmp_path / "curv.toml").write_text(base.replace('curvature_adjustment = "none"', 'curvature_adjustment = "sandwhich"'))
     _bad(capsys, ["fit", str(good), "--model", str(tmp_path / "curv.toml"), "--out", str(out)], out,
          "likelihood.curvature_adjustment")
+    (tmp_path / "held.toml").write_text(base.replace('curvature_adjustment = "none"', 'curvature_adjustment = "sandwich"\n'
+                                                      'sandwich_conditional_on = ["log_hull"]'))
+    _bad(capsys, ["fit", str(good), "--model", str(tmp_path / "held.toml"), "--out", str(out)], out,
+         "likelihood.sandwich_conditional_on: unknown coordinate 'log_hull'")
+    (tmp_path / "held2.toml").write_text(base.replace('curvature_adjustment = "none"', 'curvature_adjustment = "none"\n'
+                                                       'sandwich_conditional_on = ["log_omega0"]'))
+    _bad(capsys, ["fit", str(good), "--model", str(tmp_path / "held2.toml"), "--out", str(out)], out,
+         'needs curvature_adjustment = "sandwich"')
     _bad(capsys, ["fit", str(good), "--model", "no_such_card", "--out", str(out)], out, "not found")
     _bad(capsys, ["simulate", "--duration", "-1", "--out", str(out)], out, "must be > 0")
 

@@ -135,6 +135,26 @@ def test_same_seed_same_posterior_different_seed_different(quick_card):
     assert a.shape != c.shape or not np.array_equal(a, c)
 
 
+def test_sandwich_conditional_on_leaves_the_held_coordinate_s_draws_as_sampled(quick_card):
+    """``[likelihood] sandwich_conditional_on``: the held coordinate's draws are the sampled ones, bitwise,
+    the others are still mapped (narrowed), and ``summary.json``'s block names what was held."""
+    import dataclasses
+
+    from vida_bayes.fit.results import _curvature_summary
+
+    card = dataclasses.replace(quick_card, likelihood="debiased_whittle", bin_weights="correlation",
+                               curvature_adjustment="sandwich", sandwich_conditional_on=("log_omega0",))
+    r = simulate_oscillator(5.0, 0.4, red_psd(2000.0, 0.3, 5 / 3), 60, FPS, 0.05, rng=4)
+    res = fit_signal(r.y, 1 / FPS, card, seed=3)
+    assert res.theta_unadjusted is not None
+    assert np.array_equal(res.theta[..., 0], res.theta_unadjusted[..., 0])
+    assert not np.array_equal(res.theta[..., 1:], res.theta_unadjusted[..., 1:])
+    assert _curvature_summary(res)["conditional_on"] == ["log_omega0"]
+    joint = fit_signal(r.y, 1 / FPS, dataclasses.replace(card, sandwich_conditional_on=()), seed=3)
+    assert np.array_equal(joint.theta_unadjusted, res.theta_unadjusted)  # the same chain; only the map differs
+    assert not np.array_equal(joint.theta[..., 0], joint.theta_unadjusted[..., 0])
+
+
 def test_cap_is_reported(quick_card):
     r = simulate_oscillator(5.0, 0.4, white_psd(200.0), 60, FPS, 0.05, rng=4)
     res = fit_signal(r.y, 1 / FPS, quick_card, seed=1)

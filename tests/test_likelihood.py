@@ -500,6 +500,44 @@ def test_sandwich_whitened_by_the_draws_keeps_a_bounded_flat_direction_in_place(
             assert np.diag(Om @ draws_cov @ Om.T)[0] < 0.8 * draws_cov[0, 0]  # the sharp directions still narrowed
 
 
+def test_sandwich_given_held_coordinates_leaves_them_and_narrows_the_others_given_them():
+    """``held``: the held coordinates' draws are untouched, and the others' distribution given them gets
+    the Godambe spread of the sub-model with the held ones fixed, (P_AA + H_AA J_AA^-1 H_AA)^-1; the
+    joint map instead moves the held coordinate too."""
+    from vida_bayes.fit.likelihood import informed_spread, sandwich_draw_map
+
+    rng = np.random.default_rng(11)
+    m, d = 300, 4
+    G = rng.standard_normal((m, d))
+    lag = np.abs(np.subtract.outer(np.arange(m), np.arange(m)))
+    R = np.where(lag == 0, 1.0, 0.4 * np.exp(-lag / 4.0))
+    w = 1.0 / R.sum(axis=1)
+    P = np.diag([0.0, 1.0, 5.0, 50.0])
+    H = G.T @ (w[:, None] * G)
+    J = (w[:, None] * G).T @ R @ (w[:, None] * G)
+    cov = np.linalg.inv(H + P)
+    F, A = [2], [0, 1, 3]
+    Om, ratios = sandwich_draw_map(G, w, R, P, min_share=0.0, max_ratio=100.0, draws_cov=cov, held=F)
+    assert len(ratios) == len(A) and np.all(ratios > 1)
+    assert np.array_equal(Om[F], np.eye(d)[F])  # the held row: the identity, bitwise
+    mapped = Om @ cov @ Om.T
+    assert np.allclose(mapped[np.ix_(F, F)], cov[np.ix_(F, F)], rtol=1e-12)  # its marginal unchanged
+    cond = mapped[np.ix_(A, A)] - mapped[np.ix_(A, F)] @ np.linalg.solve(mapped[np.ix_(F, F)], mapped[np.ix_(F, A)])
+    HA, JA = H[np.ix_(A, A)], J[np.ix_(A, A)]
+    target = np.linalg.inv(P[np.ix_(A, A)] + HA @ np.linalg.solve(JA, HA))
+    assert np.allclose(cond, target, rtol=1e-6, atol=1e-12)
+    # the regression on the held coordinate is kept: E[x_A | x_F] has the same slope after the map
+    slope = lambda S: np.linalg.solve(S[np.ix_(F, F)], S[np.ix_(F, A)])  # noqa: E731
+    assert np.allclose(slope(mapped), slope(cov), rtol=1e-6, atol=1e-12)
+    # without draws_cov: the mode's Gaussian, the same map
+    Om_q, _ = sandwich_draw_map(G, w, R, P, min_share=0.0, max_ratio=100.0, held=F)
+    assert np.allclose(Om_q, Om, rtol=1e-6, atol=1e-9)
+    # the joint map (nothing held) moves the held coordinate
+    Om_joint, _ = sandwich_draw_map(G, w, R, P, min_share=0.0, max_ratio=100.0, draws_cov=cov, held=[])
+    assert np.abs(Om_joint[F] - np.eye(d)[F]).max() > 0.01
+    assert np.allclose(informed_spread(G, w, R, P, cov, min_share=0.0, held=F), 1.0)
+
+
 def test_model_reads_the_whittle_terms_through_the_adjustment(generic_card):
     import dataclasses
 

@@ -115,6 +115,9 @@ class Card:
     likelihood: str = "tapered_whittle"
     bin_weights: str = "none"
     curvature_adjustment: str = "none"
+    #: sampled coordinates the sandwich map holds fixed, acting on the others given them (``[likelihood]
+    #: sandwich_conditional_on``; see :func:`vida_bayes.fit.likelihood.sandwich_draw_map`)
+    sandwich_conditional_on: tuple = ()
 
     def lowest_frequency_hz(self) -> float:
         """Lowest natural frequency the prior allows (Hz)."""
@@ -123,6 +126,27 @@ class Card:
         if lo is None:  # lognormal: 3 sigma below the median
             return float(np.exp(np.log(p.a) - 3 * p.b) / (2 * np.pi))
         return float(np.exp(lo) / (2 * np.pi))
+
+
+def _sandwich_held(lik: dict, curvature: str, n_knots: int, phenomenon) -> tuple:
+    """``[likelihood] sandwich_conditional_on``: a list of the fit's sampled coordinates (names as in
+    ``posterior.nc``), only with ``curvature_adjustment = "sandwich"``."""
+    held = lik.get("sandwich_conditional_on", [])
+    if not isinstance(held, list) or not all(isinstance(v, str) for v in held):
+        raise VidaInputError(f"likelihood.sandwich_conditional_on: a list of coordinate names, got {held!r}")
+    if held and curvature != "sandwich":
+        raise VidaInputError('likelihood.sandwich_conditional_on: needs curvature_adjustment = "sandwich"')
+    from .fit.model import BASE_NAMES
+
+    names = [*BASE_NAMES, *(f"log_psd_{k}" for k in range(n_knots)),
+             *(phenomenon.extra_names if phenomenon is not None else ())]
+    unknown = [v for v in held if v not in names]
+    if unknown:
+        raise VidaInputError(f"likelihood.sandwich_conditional_on: unknown coordinate {unknown[0]!r}; "
+                             f"the card samples {', '.join(names)}")
+    if len(set(held)) == len(names):
+        raise VidaInputError("likelihood.sandwich_conditional_on: holds every coordinate; the map would do nothing")
+    return tuple(dict.fromkeys(held))
 
 
 def _check_keys(table: dict, allowed: set, where: str) -> None:
@@ -231,7 +255,7 @@ def card_from_dict(raw: dict, path: Path | None = None) -> Card:
             raise VidaInputError(f"force_spectrum.band_hz: expected [LOW, HIGH] in Hz with 0 < LOW < HIGH, got {band_hz!r}")
 
     lik = raw.get("likelihood", {})
-    _check_keys(lik, {"kind", "bin_weights", "curvature_adjustment"}, "likelihood")
+    _check_keys(lik, {"kind", "bin_weights", "curvature_adjustment", "sandwich_conditional_on"}, "likelihood")
     likelihood = lik.get("kind", "tapered_whittle")
     if likelihood not in LIKELIHOODS:
         raise VidaInputError(f"likelihood.kind: one of {', '.join(LIKELIHOODS)}, got {likelihood!r}")
@@ -267,6 +291,7 @@ def card_from_dict(raw: dict, path: Path | None = None) -> Card:
         from .phenomena import parse_phenomenon
 
         phenomenon = parse_phenomenon(phen)
+    held = _sandwich_held(lik, curvature, n_knots, phenomenon)
     # the most parameters a fit with this card can sample (wind: kappa and x_rest with a reference wind)
     n_extra = max(len(phenomenon.extra_names), 2) if phenomenon is not None else 0
     if sampler.n_walkers < 2 * (3 + n_knots + n_extra):
@@ -304,4 +329,5 @@ def card_from_dict(raw: dict, path: Path | None = None) -> Card:
         likelihood=likelihood,
         bin_weights=bin_weights,
         curvature_adjustment=curvature,
+        sandwich_conditional_on=held,
     )

@@ -662,7 +662,7 @@ def _whitened_godambe(jacobian, weights, corr, prior_precision, min_share, max_r
 
 def sandwich_draw_map(jacobian, weights, corr, prior_precision, min_share: float = CURVATURE_MIN_SHARE,
                       max_ratio: float = CURVATURE_MAX_RATIO, draws_cov=None,
-                      max_spread: float = SANDWICH_MAX_SPREAD):
+                      max_spread: float = SANDWICH_MAX_SPREAD, held=None):
     """The linear map of posterior draws that gives them the Godambe spread (the open-faced sandwich).
 
     The same correction as :func:`curvature_adjustment`, applied to the draws
@@ -690,12 +690,30 @@ def sandwich_draw_map(jacobian, weights, corr, prior_precision, min_share: float
     ``max_spread`` times the mode's Gaussian's (:data:`SANDWICH_MAX_SPREAD`):
     elsewhere the posterior is not the local Gaussian the correction is for.
 
+    With ``held`` (coordinate indices) the map leaves those coordinates as they are and acts on the
+    others' distribution given them: writing the others as ``B x_held + r`` (``r`` uncorrelated with
+    ``x_held``), only ``r`` is mapped, by this same map computed for the sub-model with ``x_held``
+    fixed (the Jacobian's other columns, the prior precision's block, and ``r``'s covariance, the
+    conditional one).  Used for a transfer function's geometry (a hull's length), whose information
+    comes from the position of the response's zeros: there the linearised Godambe correction narrowed
+    well-calibrated draws (see ``[likelihood] sandwich_conditional_on`` in the cards).
+
     Returns
     -------
     Omega : ndarray, shape (D, D)
     ratios : ndarray
         The information ratios before clipping, one per adjusted direction.
     """
+    if held is not None and len(held):
+        sub = _held_split(jacobian, weights, prior_precision, draws_cov, held)
+        Om_r, ratios = sandwich_draw_map(sub["jacobian"], weights, corr, sub["prior_precision"], min_share, max_ratio,
+                                         draws_cov=sub["draws_cov"], max_spread=max_spread)
+        A, F = sub["free"], sub["held"]
+        Omega = np.eye(len(A) + len(F))
+        Omega[np.ix_(A, A)] = Om_r
+        # x_A - m_A = B d_F + r  ->  B d_F + Om_r r = Om_r d_A + (I - Om_r) B d_F
+        Omega[np.ix_(A, F)] = (np.eye(len(A)) - Om_r) @ sub["B"]
+        return Omega, ratios
     W = _whitened_godambe(jacobian, weights, corr, prior_precision, min_share, max_ratio,
                           draws_cov=draws_cov, max_spread=max_spread)
     D = W["L"].shape[0]
@@ -716,7 +734,29 @@ def sandwich_draw_map(jacobian, weights, corr, prior_precision, min_share: float
     return to_x @ ((E / np.sqrt(e)) @ E.T) @ from_x, W["mu"]
 
 
-def informed_spread(jacobian, weights, corr, prior_precision, draws_cov, min_share: float = CURVATURE_MIN_SHARE) -> np.ndarray:
+def _held_split(jacobian, weights, prior_precision, draws_cov, held) -> dict:
+    """The sub-model with the ``held`` coordinates fixed: the other columns of the Jacobian, the prior
+    precision's block, the others' covariance given the held ones and their regression ``B`` on them.
+
+    Without ``draws_cov`` the covariance is the mode's Gaussian's, ``(H + prior_precision)^-1``."""
+    G = np.asarray(jacobian, dtype=float)
+    D = G.shape[1]
+    F = np.unique(np.asarray(held, dtype=int))
+    if F.min() < 0 or F.max() >= D:
+        raise ValueError(f"held coordinates {F.tolist()} outside 0..{D - 1}")
+    A = np.setdiff1d(np.arange(D), F)
+    P = np.asarray(prior_precision, dtype=float)
+    if draws_cov is None:
+        w = np.ones(G.shape[0]) if weights is None else np.asarray(weights, dtype=float)
+        draws_cov = np.linalg.inv(G.T @ (w[:, None] * G) + P)
+    S = _regularised(draws_cov)
+    B = np.linalg.solve(S[np.ix_(F, F)], S[np.ix_(F, A)]).T
+    return {"free": A, "held": F, "jacobian": G[:, A], "prior_precision": P[np.ix_(A, A)], "B": B,
+            "draws_cov": S[np.ix_(A, A)] - B @ S[np.ix_(F, A)]}
+
+
+def informed_spread(jacobian, weights, corr, prior_precision, draws_cov, min_share: float = CURVATURE_MIN_SHARE,
+                    held=None) -> np.ndarray:
     """The draws' variance along each direction the curvature adjustment acts on, in units of the mode's.
 
     In coordinates whitened by ``Q = H + prior_precision`` the mode's Gaussian has unit variance; this
@@ -726,6 +766,9 @@ def informed_spread(jacobian, weights, corr, prior_precision, draws_cov, min_sha
     there the adjustment's precision increase, sized for the mode, narrows the draws too much, and
     :func:`sandwich_draw_map` leaves a direction alone whose spread is above :data:`SANDWICH_MAX_SPREAD`.
     """
+    if held is not None and len(held):
+        sub = _held_split(jacobian, weights, prior_precision, draws_cov, held)
+        jacobian, prior_precision, draws_cov = sub["jacobian"], sub["prior_precision"], sub["draws_cov"]
     W = _whitened_godambe(jacobian, weights, corr, prior_precision, min_share, CURVATURE_MAX_RATIO, draws_cov=draws_cov)
     return W.get("spread", np.ones(0))
 

@@ -251,18 +251,23 @@ class OscillatorModel:
             corr = self.bin_correlation(theta)
         return self.log_expected_jacobian(theta), self.debiased.bin_weights, corr, self.prior_precision(theta)
 
+    @property
+    def sandwich_held(self) -> list:
+        """Indices of the coordinates the sandwich map holds fixed (``[likelihood] sandwich_conditional_on``)."""
+        return [self.names.index(name) for name in self.card.sandwich_conditional_on]
+
     def sandwich_map(self, theta, draws_cov=None):
         """``(Omega, ratios)`` of :func:`~vida_bayes.fit.likelihood.sandwich_draw_map` at ``theta`` (the mode),
-        whitened by the draws' covariance ``draws_cov`` if given."""
+        whitened by the draws' covariance ``draws_cov`` if given, given the card's held coordinates."""
         from .likelihood import sandwich_draw_map
 
-        return sandwich_draw_map(*self._godambe_inputs(theta), draws_cov=draws_cov)
+        return sandwich_draw_map(*self._godambe_inputs(theta), draws_cov=draws_cov, held=self.sandwich_held)
 
     def sandwich_spread(self, theta, draws_cov) -> np.ndarray:
         """:func:`~vida_bayes.fit.likelihood.informed_spread` at ``theta`` (the mode) for ``draws_cov``."""
         from .likelihood import informed_spread
 
-        return informed_spread(*self._godambe_inputs(theta), draws_cov)
+        return informed_spread(*self._godambe_inputs(theta), draws_cov, held=self.sandwich_held)
 
     def use_curvature_adjustment(self, theta) -> np.ndarray:
         """Give the Whittle terms the Godambe curvature about ``theta`` (the mode); returns the information ratios.

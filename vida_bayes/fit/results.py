@@ -242,6 +242,7 @@ def _curvature_summary(result):
     if kind == "sandwich":
         spread = result.sandwich_spread
         out.update(applied=result.theta_unadjusted is not None, mapped_outside_prior=result.sandwich_outside,
+                   conditional_on=list(result.model.card.sandwich_conditional_on),
                    draws_spread_max=float(np.max(spread)) if spread is not None and len(spread) else None,
                    # directions the map left alone: the draws there are wider than the mode's Gaussian
                    wide_directions_left_alone=int(np.sum(spread > SANDWICH_MAX_SPREAD)) if spread is not None else 0)
