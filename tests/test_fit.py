@@ -155,6 +155,21 @@ def test_sandwich_conditional_on_leaves_the_held_coordinate_s_draws_as_sampled(q
     assert not np.array_equal(joint.theta[..., 0], joint.theta_unadjusted[..., 0])
 
 
+def test_a_held_coordinate_the_fit_does_not_sample_is_a_clear_error(quick_card):
+    """A name the card's check could not see (a phenomenon may drop a coordinate when bound): an input error."""
+    import dataclasses
+
+    from vida_bayes._errors import VidaInputError
+    from vida_bayes.fit.model import OscillatorModel
+
+    card = dataclasses.replace(quick_card, curvature_adjustment="sandwich", sandwich_conditional_on=("x_rest",))
+    r = simulate_oscillator(5.0, 0.4, white_psd(200.0), 60, FPS, 0.05, rng=4)
+    model = OscillatorModel(r.y, 1 / FPS, card)
+    with pytest.raises(VidaInputError, match="sandwich_conditional_on: this fit samples no coordinate 'x_rest'"):
+        model.sandwich_held
+    assert OscillatorModel(r.y, 1 / FPS, dataclasses.replace(card, sandwich_conditional_on=("log_gamma",))).sandwich_held == [1]
+
+
 def test_cap_is_reported(quick_card):
     r = simulate_oscillator(5.0, 0.4, white_psd(200.0), 60, FPS, 0.05, rng=4)
     res = fit_signal(r.y, 1 / FPS, quick_card, seed=1)

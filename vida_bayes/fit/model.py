@@ -254,6 +254,13 @@ class OscillatorModel:
     @property
     def sandwich_held(self) -> list:
         """Indices of the coordinates the sandwich map holds fixed (``[likelihood] sandwich_conditional_on``)."""
+        missing = [name for name in self.card.sandwich_conditional_on if name not in self.names]
+        if missing:
+            # the card checks the names it can see; a phenomenon can drop a coordinate when bound to a record
+            from .._errors import VidaInputError
+
+            raise VidaInputError(f"likelihood.sandwich_conditional_on: this fit samples no coordinate {missing[0]!r}; "
+                                 f"it samples {', '.join(self.names)}")
         return [self.names.index(name) for name in self.card.sandwich_conditional_on]
 
     def sandwich_map(self, theta, draws_cov=None):
