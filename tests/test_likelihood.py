@@ -162,6 +162,33 @@ def test_whittle_kernel_fallback_walkers_equal_the_reference():
             assert np.allclose(single[fin], ll[fin], rtol=1e-12, atol=0)
 
 
+@pytest.mark.parametrize("m", [899, 900, 9, 2, 1])
+def test_sum_log_bins_equals_the_direct_sum_and_falls_back_where_products_leave_the_normal_range(m):
+    from vida_bayes.fit.likelihood import sum_log_bins
+
+    rng = np.random.default_rng(m)
+    x = np.exp(rng.normal(0.0, 8.0, (m, 12)))  # powers over ~7 decades either way
+    with np.errstate(all="ignore"):
+        x[0, 1] = 0.0
+        x[-1, 2] = np.nan
+        x[:, 3] = 1e-60  # products of eight underflow
+        x[:, 4] = 1e60  # and overflow
+        x[0, 5] = -1.0
+        if m > 1:
+            x[1, 5] = -2.0  # a positive product of two negative powers: must not pass as finite
+        x[:, 6] = 0.3
+        x[0, 6] = 1e-315  # its products are subnormal, rounded to a few digits: summed directly
+        direct = np.log(x).sum(axis=0)
+    before = x.copy()
+    got = sum_log_bins(x, np.empty_like(x))
+    assert np.array_equal(x, before, equal_nan=True)
+    fin = np.isfinite(direct)
+    assert np.array_equal(fin, np.isfinite(got))
+    assert np.array_equal(np.isnan(direct), np.isnan(got))
+    assert np.allclose(got[fin], direct[fin], rtol=1e-13, atol=1e-12)
+    assert np.array_equal(got[~fin & ~np.isnan(direct)], direct[~fin & ~np.isnan(direct)])
+
+
 @pytest.mark.parametrize("n", [N, N - 1])  # even N folds the second DCT, odd N does not
 def test_debiased_kernel_equals_its_reference(n):
     model = _kernel_case(n=n)

@@ -33,6 +33,42 @@ def test_hull_transfer_vanishes_at_the_bracket_zero_and_for_long_waves():
     assert abs(hull_transfer(0.02, L, d, H)) < 1e-3 * abs(hull_transfer(1.5, L, d, H))
 
 
+def _log_jonswap_direct(f, hs, tp, gamma=3.3):
+    """DESIGN's JONSWAP formula, written plainly (the reference for the vectorised one)."""
+    fp = 1.0 / tp
+    width = np.where(f <= fp, 0.07, 0.09)
+    r = np.exp(-((f - fp) ** 2) / (2 * width**2 * fp**2))
+    return (np.log(5 / 16) + 2 * np.log(hs) + 4 * np.log(fp) - 5 * np.log(f) - 1.25 * (fp / f) ** 4
+            + r * np.log(gamma) + np.log(1 - 0.287 * np.log(gamma)))
+
+
+@pytest.mark.parametrize("depth", [None, 6.0])
+def test_the_wave_gain_equals_the_squared_transfer_times_jonswap(depth):
+    """The fit's gain ln(T² G_eta shape), summed from logarithms, against T and JONSWAP written plainly."""
+    from vida_bayes.phenomena.waves import T2_FLOOR, log_hull_transfer2, log_jonswap
+
+    rng = np.random.default_rng(4)
+    f = np.linspace(0.0, 5.0, 1801)
+    omega = 2 * np.pi * f
+    la, d = np.exp(rng.normal(np.log(8), 0.4, (16, 1))), np.exp(rng.normal(0.0, 0.4, (16, 1)))
+    with np.errstate(all="ignore"):
+        t = hull_transfer(omega[None, :], la, d, 3.0, 1.2, depth)
+        ref = np.log(t * t + T2_FLOOR)
+        got = log_hull_transfer2(wavenumber(omega, depth), la, d, 3.0, 1.2, depth)
+    assert got.shape == ref.shape and np.all(got[:, 0] == np.log(T2_FLOOR))  # k = 0: no moment
+    above = ref > np.log(T2_FLOOR) + 1.0
+    assert above[:, 1:].mean() > 0.99
+    assert np.allclose(got[above], ref[above], rtol=1e-13, atol=1e-12)
+    assert np.all(np.abs(got[~above] - ref[~above]) <= 1.0)  # at the floor
+    # JONSWAP, whose peak enhancement is cut below e^-40
+    hs, tp = np.exp(rng.normal(0.0, 0.5, (16, 1))), np.exp(rng.normal(2.0, 0.3, (16, 1)))
+    fpos = f[1:][None, :]
+    with np.errstate(all="ignore"):
+        js = log_jonswap(fpos, hs, tp, 3.3)
+    assert np.allclose(js, _log_jonswap_direct(fpos, hs, tp), rtol=1e-13, atol=1e-12)
+    assert log_jonswap(0.1, 2.0, 8.0) == pytest.approx(_log_jonswap_direct(0.1, 2.0, 8.0), rel=1e-14)
+
+
 def _fit(tmp_path, capsys, card, extra=(), duration="60", seed="1", fps="30"):
     sim, fit = tmp_path / "sim", tmp_path / "fit"
     assert main(["simulate", "--model", str(card), "--duration", duration, "--fps", fps, "--seed", seed, "--out", str(sim)]) == 0

@@ -156,6 +156,58 @@ def _alias_features(omega, ws, scale):
     return (f1 + f2) * scale, prod
 
 
+#: Bins multiplied together before one logarithm in :func:`sum_log_bins` (``2**levels``).
+SUM_LOG_LEVELS = 3
+_TINY = np.finfo(float).tiny
+
+
+def sum_log_bins(x, scratch, levels: int = SUM_LOG_LEVELS) -> np.ndarray:
+    """``np.log(x).sum(axis=0)`` for positive ``x`` (M, W), one logarithm per ``2**levels`` bins.
+
+    numpy's float64 logarithm is not vectorised on AVX2 and costs as much as
+    ten multiplications, a quarter of the likelihood; the log of a product
+    of eight expected powers is the sum of their logs to a few ulps.  The
+    halves multiplied are contiguous blocks when ``x`` is C-ordered (bins
+    first).  Columns with a zero, negative or NaN entry, or whose products
+    leave the normal range (powers beyond about ``1e±38``), are summed the
+    direct way, so the result equals the direct sum to rounding everywhere.
+
+    Parameters
+    ----------
+    x : ndarray, shape (M, W)
+        Left unchanged.
+    scratch : ndarray, shape (>= max(M // 2, 1), W)
+        Overwritten.
+    """
+    a = x
+    for _ in range(levels):
+        m = a.shape[0]
+        h = m // 2
+        if h == 0:
+            break
+        out = scratch[:h]
+        np.multiply(a[:h], a[h : 2 * h], out=out)
+        if m % 2:
+            out[0] *= a[2 * h]
+        a = out
+    if a is x:  # a single bin: nothing to multiply, and x must be left unchanged
+        a = scratch[: x.shape[0]]
+        a[...] = x
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        # a product of two negative powers is positive: check the factors too (whole-array minima are cheap)
+        if x.min() > 0.0 and a.min() >= _TINY:
+            bad = None
+        else:
+            bad = ~((x.min(axis=0) > 0.0) & (a.min(axis=0) >= _TINY))  # NaN fails both
+        np.log(a, out=a)
+        total = a.sum(axis=0)
+        overflow = ~np.isfinite(total)
+        bad = overflow if bad is None else bad | overflow
+        if bad.any():
+            total[bad] = np.log(x[:, bad]).sum(axis=0)
+    return total
+
+
 class _Coefficients:
     """Per-walker coefficient rows for the kernels' matrix products, in one (W, 15) buffer.
 
@@ -227,28 +279,29 @@ class WhittleKernel:
         self.omega = np.asarray(omega, dtype=float)
         self.dt, self.n = float(dt), int(n)
         self.power = np.asarray(power, dtype=float)
-        self.BT = np.ascontiguousarray(np.asarray(B, dtype=float).T)
+        self.B = np.ascontiguousarray(np.asarray(B, dtype=float))
+        self.BT = np.ascontiguousarray(self.B.T)
         self.norm = 1.0 / (2.0 * n * dt)
         self.noise_norm = 2.0 * dt * self.norm
         self.aliases = aliases
         ws = 2.0 * np.pi / dt
         self.wn2 = (0.5 * ws) ** 2 if aliases else np.inf
-        # lambda = G / (D0 / norm) + (t (D1 + D2) + nn D1 D2) / (D1 D2),  t = norm G_nyq
-        self.F0 = _oscillator_features(self.omega * self.omega, self.norm)
+        # lambda = G / (D0 / norm) + (t (D1 + D2) + nn D1 D2) / (D1 D2),  t = norm G_nyq;
+        # the features are stored bins first, like the buffers
+        self.F0 = np.ascontiguousarray(_oscillator_features(self.omega * self.omega, self.norm).T)
         fsum, prod = _alias_features(self.omega, ws, 1.0)
         if not aliases:
             fsum, prod = np.zeros_like(fsum), np.zeros_like(prod)
             prod[0] = 1.0  # D1 D2 := 1, D1 + D2 := 0: the ratio is the noise alone
-        self.Fnum = np.ascontiguousarray(np.concatenate([fsum, prod]))
-        self.Fden = np.ascontiguousarray(prod)
-        self.ones = np.ones(self.omega.shape[0])
+        self.Fnum = np.ascontiguousarray(np.concatenate([fsum, prod]).T)
+        self.Fden = np.ascontiguousarray(prod.T)
         self._buffers = {}
 
     def _bufs(self, w: int):
         b = self._buffers.get(w)
         if b is None:
             m = self.omega.shape[0]
-            b = self._buffers[w] = (np.empty((w, m)), np.empty((w, m)), np.empty((w, m)), _Coefficients(w))
+            b = self._buffers[w] = (np.empty((m, w)), np.empty((m, w)), np.empty((m, w)), _Coefficients(w))
         return b
 
     def loglike(self, omega0, gamma, sigma_noise, log_psd_knots, log_gain=None, log_gain_nyquist=None) -> np.ndarray:
@@ -259,27 +312,25 @@ class WhittleKernel:
         (W,) to the alias level.
         """
         w = log_psd_knots.shape[0]
-        X, Y, Z, co = self._bufs(w)
+        X, Y, Z, co = self._bufs(w)  # (bins, walkers): sum_log_bins then multiplies contiguous halves
         log_nyq = log_psd_knots[:, -1] if log_gain_nyquist is None else log_psd_knots[:, -1] + log_gain_nyquist
         with np.errstate(divide="ignore", invalid="ignore", over="ignore", under="ignore"):
             t = np.exp(log_nyq)
             t *= self.norm
             o2, q2 = co.fill(omega0, gamma, t, (self.noise_norm * sigma_noise) * sigma_noise)
-            np.matmul(log_psd_knots, self.BT, out=X)
+            np.matmul(self.B, log_psd_knots.T, out=X)
             if log_gain is not None:
-                X += log_gain
+                X += log_gain.T
             np.exp(X, out=X)
-            np.matmul(co.u, self.F0, out=Y)
+            np.matmul(self.F0, co.u.T, out=Y)
             X /= Y  # the force part, norm G |H|²
-            np.matmul(co.num_t, self.Fnum, out=Y)
-            np.matmul(co.mono, self.Fden, out=Z)
+            np.matmul(self.Fnum, co.num_t.T, out=Y)
+            np.matmul(self.Fden, co.mono.T, out=Z)
             Y /= Z  # aliases + noise
             X += Y  # lambda
             np.divide(1.0, X, out=Y)  # 1/x is twice as fast as np.reciprocal
-            whittle = Y @ self.power
-            np.log(X, out=X)
-            ll = X @ self.ones
-            ll += whittle
+            ll = self.power @ Y
+            ll += sum_log_bins(X, Y)
             np.negative(ll, out=ll)
         slow = _slow_walkers(o2, q2, self.wn2)
         if slow is not None:
@@ -479,12 +530,15 @@ class DebiasedKernel:
         lam = np.asarray(lam, dtype=float)
         scratch = self._bufs(lam.shape[0])[6] if lam.ndim == 2 and lam.shape[1] == len(self.bins) else None
         r = np.empty_like(lam) if scratch is None or scratch is lam else scratch
-        x = lam if overwrite else np.empty_like(lam)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             np.divide(1.0, lam, out=r)
             ll = r @ self.power_weighted
-            np.log(lam, out=x)
-            ll += x @ self.ones
+            if self.bin_weights is None and lam.ndim == 2:
+                ll += sum_log_bins(lam.T, r.T)
+            else:
+                x = lam if overwrite else np.empty_like(lam)
+                np.log(lam, out=x)
+                ll += x @ self.ones
             np.negative(ll, out=ll)
         return np.where(np.isfinite(ll), ll, -np.inf)
 

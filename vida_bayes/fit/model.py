@@ -187,7 +187,8 @@ class OscillatorModel:
         if self.phenomenon is not None:
             gain, gain_nyq = self.phenomenon.log_gain(self, theta, omega=self._omega_fine)
             if gain is not None:
-                log_fine, log_nyq = log_fine + gain, log_nyq + gain_nyq
+                log_fine += gain  # a new array from the product above: in place saves a (W, N + 1) allocation
+                log_nyq = log_nyq + gain_nyq
         return p, log_fine, log_nyq
 
     def _debiased_expected(self, theta):

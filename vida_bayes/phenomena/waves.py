@@ -45,20 +45,52 @@ G = 9.81
 VISIBLE_FRACTION = 0.3
 
 
-def log_jonswap(f, hs, tp, gamma: float = 3.3):
+#: Floor on the JONSWAP peak enhancement's exponent in :func:`log_jonswap`.
+_LOG_R_MIN = -40.0
+
+
+def log_jonswap(f, hs, tp, gamma: float = 3.3, out=None, scratch=None):
     """``ln`` of the one-sided JONSWAP elevation PSD (m²/Hz), broadcasting over arrays.
 
     ``S(f) = (5/16) H_s² f_p⁴ f⁻⁵ exp(-1.25 (f_p/f)⁴) gamma^r (1 - 0.287 ln gamma)``,
     ``r = exp(-(f - f_p)² / (2 s² f_p²))``, ``s = 0.07`` below and ``0.09`` above
     the peak (Goda's normalisation: ``4 sqrt(m0)`` is ``H_s`` within ~2 %).
+
+    ``out`` and ``scratch`` (an array and a pair of arrays of the broadcast
+    shape), optional, are used instead of new arrays: the fit calls this for
+    every step with (walkers, 1801) arrays, whose fresh allocation costs more
+    than the arithmetic.
     """
     f = np.asarray(f, dtype=float)
     fp = 1.0 / np.asarray(tp, dtype=float)
-    width = np.where(f <= fp, 0.07, 0.09)
-    r = np.exp(-((f - fp) ** 2) / (2 * width**2 * fp**2))
-    with np.errstate(divide="ignore", over="ignore"):
-        return (np.log(5 / 16) + 2 * np.log(hs) + 4 * np.log(fp) - 5 * np.log(f) - 1.25 * (fp / f) ** 4
-                + r * np.log(gamma) + np.log(1 - 0.287 * np.log(gamma)))
+    shape = np.broadcast_shapes(f.shape, fp.shape)
+    a, d = scratch if scratch is not None else (np.empty(shape), np.empty(shape))
+    out = np.empty(shape) if out is None else out
+    # 1 / (2 s² f_p²) by the width's choice times a constant (np.where with scalars is slower)
+    wide, narrow = 1.0 / (2 * 0.09**2), 1.0 / (2 * 0.07**2)
+    np.less_equal(f, fp, out=a, casting="unsafe")
+    a *= narrow - wide
+    a += wide
+    a /= fp * fp
+    np.subtract(f, fp, out=d)
+    d *= d
+    d *= a
+    np.negative(d, out=d)
+    # below e^-40 the enhancement adds < 1e-17 to a log-PSD: cut there (the exponent reaches -1e4 far from the peak)
+    np.maximum(d, _LOG_R_MIN, out=d)
+    np.exp(d, out=d)
+    d *= np.log(gamma)
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        # (f_p / f)⁴ by products: np.power's general path costs tens of multiplications
+        np.divide(fp, f, out=a)
+        a *= a
+        a *= a
+        a *= -1.25
+        np.add(np.log(5 / 16) + 2 * np.log(hs) + 4 * np.log(fp) + np.log(1 - 0.287 * np.log(gamma)), -5 * np.log(f),
+               out=out)
+    out += a
+    out += d
+    return out if out.ndim else float(out)
 
 
 def jonswap_psd(hs: float, tp: float, gamma: float = 3.3):
@@ -165,6 +197,58 @@ def hull_transfer(omega, length_along, draft, height, added=1.0, depth=None):
     return np.where(k > 0, t, 0.0)
 
 
+#: Floor on ``|T|²`` in the likelihood's gain (rad²/s⁴ per m²): ``ln`` stays finite at ``T``'s zeros.
+T2_FLOOR = 1e-300
+
+
+def log_hull_transfer2(k, length_along, draft, height, added=1.0, depth=None, out=None, scratch=None):
+    """``ln(|T|² + T2_FLOOR)`` from the wavenumbers ``k`` (rad/m) (:func:`hull_transfer`), broadcasting.
+
+    The fit's gain: written as a sum of logarithms, it needs one ``sin``, one
+    ``cos`` and one ``log`` per value, and in deep water no exponential (the
+    pressure's ``e^{-kd}`` enters as ``-2 k d``).  Equal to
+    ``ln(hull_transfer(...)² + T2_FLOOR)`` to rounding (tested), and
+    ``ln T2_FLOOR`` where ``k = 0``.
+
+    Parameters
+    ----------
+    k : ndarray, shape (M,) or (1, M)
+        Wavenumbers (:func:`wavenumber` of the angular frequencies).
+    length_along, draft : ndarray, shape (W, 1)
+        Hull length along the waves and draft (m).
+    height, added : float or ndarray (W, 1)
+        Block height (m) and added-inertia factor.
+    depth : float or None
+        Water depth (m); ``None``: deep water.
+    out, scratch : ndarray, shape (W, M), optional
+        Used instead of new arrays.
+    """
+    k = np.asarray(k, dtype=float)
+    shape = np.broadcast_shapes(k.shape, np.shape(length_along), np.shape(draft))
+    out = np.empty(shape) if out is None else out
+    z = np.multiply(k, 0.5 * length_along, out=np.empty(shape) if scratch is None else scratch)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        np.cos(z, out=out)
+        out *= z
+        np.sin(z, out=z)
+        np.subtract(z, out, out=out)  # the bracket, sin z - z cos z
+        out *= out
+        np.log(out, out=out)
+        out += np.log((24 * G) ** 2) - 2 * np.log(added * length_along * draft * (length_along**2 + height**2))
+        out -= 4 * np.log(k)
+        if depth is None or not np.isfinite(depth):
+            np.multiply(k, 2 * draft, out=z)
+            out -= z
+        else:
+            out += 2 * np.log(pressure_attenuation(k, draft, depth))
+        # ln(|T|² + floor) exactly where the floor is not below rounding (near T's zeros: a few values)
+        near = out < np.log(T2_FLOOR) + 40.0
+        if near.any():
+            out[near] = np.log(np.exp(out[near]) + T2_FLOOR)
+        out[..., k.reshape(-1) <= 0] = np.log(T2_FLOOR)  # T = 0 at k = 0 (hull_transfer's convention)
+    return out
+
+
 class WavePhenomenon(Phenomenon):
     kind = "waves"
     PRIOR_KEYS = {
@@ -248,10 +332,32 @@ class WavePhenomenon(Phenomenon):
         # G_eta is proportional to H_s^2 (JONSWAP); the free spectrum's knots carry the scale themselves
         return (model.n_base + 2, 2.0) if self.spectrum == "jonswap" else None
 
+    def _grid(self, omega, walkers):
+        """Wavenumbers of a frequency grid and scratch arrays, kept for the grids the likelihood uses."""
+        cache = self.__dict__.setdefault("_grid_cache", {})
+        key = (id(omega), walkers)
+        hit = cache.get(key)
+        if hit is None or hit[0] is not omega:
+            if len(cache) >= 4:  # a fit uses two grids (the bins, the debiased kernel's fine grid)
+                cache.clear()
+            m = np.shape(omega)[-1]
+            hit = cache[key] = (omega, wavenumber(omega, self.water_depth), np.empty((walkers, m)),
+                                np.empty((walkers, m)), np.empty((walkers, m)))
+        return hit[1:]
+
     def log_gain(self, model, theta, omega=None):
-        t = self.transfer(model, theta, omega=omega)
-        with np.errstate(divide="ignore"):
-            gain = np.log(t * t + 1e-300) + self.log_eta_shape(model, theta, omega=omega)
+        theta = np.atleast_2d(theta)
+        freq = model.spectrum.freq if omega is None else omega / (2 * np.pi)
+        omega = model.omega if omega is None else omega
+        k, s1, s2, s3 = self._grid(omega, theta.shape[0])
+        la = np.exp(theta[:, model.n_base])[:, None]
+        d = np.exp(theta[:, model.n_base + 1])[:, None]
+        gain = log_hull_transfer2(k, la, d, self.median("hull_height"), self.median("added_inertia"),
+                                  self.water_depth, scratch=s1)
+        if self.spectrum == "jonswap":
+            hs = np.exp(theta[:, model.n_base + 2])[:, None]
+            tp = np.exp(theta[:, model.n_base + 3])[:, None]
+            gain += log_jonswap(freq[None, :], hs, tp, self.peak_enhancement, out=s1, scratch=(s2, s3))
         return gain, np.full(gain.shape[0], -np.inf)
 
     def derive(self, result, idx, theta, force, t, rng):
