@@ -5,6 +5,7 @@
     python benchmarks/bench_fit.py scaling      # per-step cost for N = 1800, 18000, 180000
     python benchmarks/bench_fit.py accuracy [--sims 50]   # posterior vs the paper's estimator
     python benchmarks/bench_fit.py medians [--records 8]  # omega0, gamma medians vs celerite2 + emcee, several records
+    python benchmarks/bench_fit.py boat         # the boat cards' likelihood and fit vs the wave gain's plain formulas
 
 Each writes reports/bench_fit_<part>.md (merged into reports/benchmarks.md).
 """
@@ -319,6 +320,90 @@ def medians(n_records=8):
     _write("medians", text)
 
 
+def _plain_wave_phenomenon(phenomenon):
+    """A copy of a bound wave phenomenon whose gain uses the plain formulas (the reference).
+
+    ``ln(T² + 1e-300)`` from :func:`~vida_bayes.phenomena.waves.hull_transfer` and JONSWAP written
+    as its formula, each call allocating its arrays: the gain as it was before the fit's version.
+    """
+    import copy
+
+    from vida_bayes.phenomena.waves import WavePhenomenon
+
+    class PlainWaves(WavePhenomenon):
+        def log_gain(self, model, theta, omega=None):
+            theta = np.atleast_2d(theta)
+            t = self.transfer(model, theta, omega=omega)
+            gain = np.log(t * t + 1e-300)
+            if self.spectrum == "jonswap":
+                f = (model.spectrum.freq if omega is None else omega / (2 * np.pi))[None, :]
+                hs = np.exp(theta[:, model.n_base + 2])[:, None]
+                fp = 1.0 / np.exp(theta[:, model.n_base + 3])[:, None]
+                g = self.peak_enhancement
+                width = np.where(f <= fp, 0.07, 0.09)
+                r = np.exp(-((f - fp) ** 2) / (2 * width**2 * fp**2))
+                with np.errstate(divide="ignore", over="ignore"):
+                    gain = gain + (np.log(5 / 16) + 2 * np.log(hs) + 4 * np.log(fp) - 5 * np.log(f)
+                                   - 1.25 * (fp / f) ** 4 + r * np.log(g) + np.log(1 - 0.287 * np.log(g)))
+            return gain, np.full(gain.shape[0], -np.inf)
+
+    plain = copy.copy(phenomenon)
+    plain.__class__ = PlainWaves
+    return plain
+
+
+def boat():
+    """Pitch and roll cards: log-posterior cost per walker and one fit, against the plain gain, same run."""
+    import copy
+    import dataclasses
+
+    from threadpoolctl import threadpool_limits
+
+    from vida_bayes.calibration._sim import simulation_seeds
+    from vida_bayes.fit.run import fit_signal
+    from vida_bayes.simulate._card import calibration_rest, truth_from_prior
+
+    rows, fits = [], []
+    for name in ("sailboat_pitch", "sailboat_roll"):
+        card = load_card(name)
+        sim_rng, _, _ = simulation_seeds(2025, 3)  # the calibration's simulation 3 (N = 1800: 180 s at 10 fps)
+        kwargs, theta_true = truth_from_prior(card, 180.0, 10.0, sim_rng)
+        r = simulate_oscillator(duration=180.0, fps=10.0, rng=sim_rng, **kwargs)
+        rest = calibration_rest(card)
+        ph = copy.copy(card.phenomenon).bind(r.y, 0.1, rest, {})
+        fast = OscillatorModel(r.y, 0.1, card, phenomenon=ph)
+        plain = OscillatorModel(r.y, 0.1, card, phenomenon=_plain_wave_phenomenon(ph))
+        w = 24  # both cards use the debiased Whittle likelihood (the model sets it up from the card)
+        theta = np.asarray(theta_true)[None, :] + 0.02 * np.random.default_rng(0).standard_normal((w, len(theta_true)))
+        diff = float(np.max(np.abs(fast(theta) - plain(theta))))
+        with threadpool_limits(limits=1, user_api="blas"):
+            runs = [(_per_call(lambda: fast(theta), 100) / w, _per_call(lambda: plain(theta), 100) / w) for _ in range(3)]
+        t_fast, t_plain = np.median(np.array(runs), axis=0)
+        rows.append(f"| {name} | {t_fast * 1e6:.0f} µs | {t_plain * 1e6:.0f} µs | {t_plain / t_fast:.2f}× | {diff:.1e} |")
+        if name == "sailboat_pitch":
+            plain_card = dataclasses.replace(card, phenomenon=_plain_wave_phenomenon(card.phenomenon))
+            out = []
+            for c in (card, plain_card):
+                t0 = time.perf_counter()
+                res = fit_signal(r.y, 0.1, c, seed=0, progress=False, rest=rest)
+                out.append((time.perf_counter() - t0, res.run.n_steps))
+            (tf, nf), (tp, n_p) = out
+            fits.append(f"| {name} | {tf:.1f} s ({nf} steps, {tf / nf * 1e3:.2f} ms/step) | {tp:.1f} s ({n_p} steps, "
+                        f"{tp / n_p * 1e3:.2f} ms/step) | {(tp / n_p) / (tf / nf):.2f}× per step |")
+    _write(
+        "boat",
+        "The wave gain `ln |T|² G_eta` on the debiased kernel's fine grid (N + 1 = 1801 frequencies) is most of a boat\n"
+        "card's log-posterior. The fit's version (`log_hull_transfer2`, JONSWAP with preallocated arrays) against the\n"
+        "plain formulas (`hull_transfer`, JONSWAP as written, new arrays per call), in the same run, on the pitch and\n"
+        "roll calibrations' simulation 3 (180 s at 10 fps), 24 walkers near the truth.\n\n"
+        "| card | log-posterior per walker | with the plain gain | ratio | largest difference (nats) |\n|---|---|---|---|---|\n"
+        + "\n".join(rows)
+        + "\n\nOne fit (`fit_signal`, seed 0) of that pitch record with each; the chains differ after the first\n"
+        "rounding-level difference of the log-posterior, so the step counts may too.\n\n"
+        "| card | fit | with the plain gain | ratio |\n|---|---|---|---|\n" + "\n".join(fits),
+    )
+
+
 if __name__ == "__main__":
     part = sys.argv[1] if len(sys.argv) > 1 else "likelihood"
     if part == "accuracy":
@@ -327,4 +412,4 @@ if __name__ == "__main__":
     elif part == "medians":
         medians(int(sys.argv[sys.argv.index("--records") + 1]) if "--records" in sys.argv else 8)
     else:
-        {"likelihood": likelihood, "fit": fit, "scaling": scaling}[part]()
+        {"likelihood": likelihood, "fit": fit, "scaling": scaling, "boat": boat}[part]()

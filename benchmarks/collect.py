@@ -8,11 +8,12 @@ only concatenates them in pipeline order, so the figures are never copied by han
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-ORDER = ["track", "fit_likelihood", "fit_fit", "fit_medians", "fit_scaling", "fit_accuracy", "phenomena_wind", "phenomena_wind_prior",
+ORDER = ["track", "fit_likelihood", "fit_boat", "fit_fit", "fit_medians", "fit_scaling", "fit_accuracy", "phenomena_wind", "phenomena_wind_prior",
          "phenomena_waves", "phenomena_waves_prior", "phenomena_cdip", "report", "synth",
          "calibration", "calibration_runs", "demo"]
 TITLES = {
     "fit_likelihood": "Fit: likelihood cost against celerite2",
+    "fit_boat": "Fit: the boat cards' likelihood against the wave gain's plain formulas",
     "fit_fit": "Fit: wall time and effective samples per second against celerite2 + emcee",
     "fit_medians": "Fit: posterior medians against celerite2 + emcee, several white-force records",
     "fit_scaling": "Fit: cost against record length",

@@ -530,15 +530,13 @@ class DebiasedKernel:
         lam = np.asarray(lam, dtype=float)
         scratch = self._bufs(lam.shape[0])[6] if lam.ndim == 2 and lam.shape[1] == len(self.bins) else None
         r = np.empty_like(lam) if scratch is None or scratch is lam else scratch
+        x = lam if overwrite else np.empty_like(lam)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             np.divide(1.0, lam, out=r)
             ll = r @ self.power_weighted
-            if self.bin_weights is None and lam.ndim == 2:
-                ll += sum_log_bins(lam.T, r.T)
-            else:
-                x = lam if overwrite else np.empty_like(lam)
-                np.log(lam, out=x)
-                ll += x @ self.ones
+            # (sum_log_bins would multiply strided columns here, walkers first: measured no faster)
+            np.log(lam, out=x)
+            ll += x @ self.ones
             np.negative(ll, out=ll)
         return np.where(np.isfinite(ll), ll, -np.inf)
 
