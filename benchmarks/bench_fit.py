@@ -375,7 +375,10 @@ def boat():
         plain = OscillatorModel(r.y, 0.1, card, phenomenon=_plain_wave_phenomenon(ph))
         w = 24  # both cards use the debiased Whittle likelihood (the model sets it up from the card)
         theta = np.asarray(theta_true)[None, :] + 0.02 * np.random.default_rng(0).standard_normal((w, len(theta_true)))
-        diff = float(np.max(np.abs(fast(theta) - plain(theta))))
+        lp_fast, lp_plain = fast(theta), plain(theta)
+        assert np.array_equal(np.isfinite(lp_fast), np.isfinite(lp_plain))
+        fin = np.isfinite(lp_fast)
+        diff = float(np.max(np.abs(lp_fast[fin] - lp_plain[fin])))
         with threadpool_limits(limits=1, user_api="blas"):
             runs = [(_per_call(lambda: fast(theta), 100) / w, _per_call(lambda: plain(theta), 100) / w) for _ in range(3)]
         t_fast, t_plain = np.median(np.array(runs), axis=0)
