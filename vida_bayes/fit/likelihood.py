@@ -180,16 +180,17 @@ def sum_log_bins(x, scratch, levels: int = SUM_LOG_LEVELS) -> np.ndarray:
         Overwritten.
     """
     a = x
-    for _ in range(levels):
-        m = a.shape[0]
-        h = m // 2
-        if h == 0:
-            break
-        out = scratch[:h]
-        np.multiply(a[:h], a[h : 2 * h], out=out)
-        if m % 2:
-            out[0] *= a[2 * h]
-        a = out
+    with np.errstate(over="ignore", under="ignore"):  # products out of range are caught below
+        for _ in range(levels):
+            m = a.shape[0]
+            h = m // 2
+            if h == 0:
+                break
+            out = scratch[:h]
+            np.multiply(a[:h], a[h : 2 * h], out=out)
+            if m % 2:
+                out[0] *= a[2 * h]
+            a = out
     if a is x:  # a single bin: nothing to multiply, and x must be left unchanged
         a = scratch[: x.shape[0]]
         a[...] = x
