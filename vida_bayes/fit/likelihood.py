@@ -164,8 +164,9 @@ _TINY = np.finfo(float).tiny
 def sum_log_bins(x, scratch, levels: int = SUM_LOG_LEVELS) -> np.ndarray:
     """``np.log(x).sum(axis=0)`` for positive ``x`` (M, W), one logarithm per ``2**levels`` bins.
 
-    numpy's float64 logarithm is not vectorised on AVX2 and costs as much as
-    ten multiplications, a quarter of the likelihood; the log of a product
+    numpy's float64 logarithm costs about fifteen multiplications on this
+    project's AVX2 machine (float32's, vectorised, is 5x faster) and was a
+    quarter of the tapered likelihood; the log of a product
     of eight expected powers is the sum of their logs to a few ulps.  The
     halves multiplied are contiguous blocks when ``x`` is C-ordered (bins
     first).  Columns with a zero, negative or NaN entry, or whose products
