@@ -257,3 +257,47 @@ def test_a_reseeded_walker_does_not_mark_the_run_as_sampled_in_floor_coordinates
     run = sampler_mod.run_emcee(gaussian_log_prob, p0, SamplerSettings(min_steps=400, max_steps=400, check_every=200), seed=4, progress=False)
     assert run.n_reset >= 1
     assert not run.floor_coordinates
+
+
+class _PriorOnly:
+    """The generic card's log-prior as the target, with the model's floor coordinates (no data)."""
+
+    def __init__(self, model, step_penalty: float = 1.0):
+        self.model, self.step_penalty = model, step_penalty
+
+    def __call__(self, theta):
+        theta = np.atleast_2d(theta)
+        lp = self.model.log_prior(theta)
+        if self.step_penalty != 1.0:  # the broken variant: a smoothness prior stiffer than the one drawn from
+            steps = np.diff(theta[:, 3 : 3 + self.model.n_knots], axis=1)
+            lp = lp - (self.step_penalty - 1.0) * (0.5 / self.model.step_sd**2) * np.einsum("ij,ij->i", steps, steps)
+        lp[~np.all(np.isfinite(theta), axis=1)] = -np.inf
+        return lp
+
+    def floor_coordinates(self):
+        return self.model.floor_coordinates()
+
+
+@pytest.mark.parametrize("broken", [False, True])
+def test_the_fit_s_sampler_on_the_prior_alone_returns_the_prior_the_calibration_draws_from(broken):
+    """The generic card's prior as the target of ``run_emcee`` (floor coordinates, the split's walk, the
+    independence proposal, started from ``sample_prior``): ln sigma_noise comes back uniform over its range and the
+    knots' steps with the sd ``sample_prior`` draws them with.  A smoothness penalty 1.3 times too stiff fails."""
+    from vida_bayes.cards import SamplerSettings, load_card
+    from vida_bayes.fit.sampler import run_emcee
+    from vida_bayes.simulate._card import prior_model
+
+    model = prior_model(load_card("generic_oscillator"), 1800, 1 / 30)
+    target = _PriorOnly(model, 1.3 if broken else 1.0)
+    p0 = model.sample_prior(np.random.default_rng(0), 24)
+    run = run_emcee(target, p0, SamplerSettings(min_steps=6000, max_steps=6000, check_every=1000), seed=1, progress=False)
+    assert run.floor_coordinates
+    post = run.chain[run.burn_in :]
+    lo, hi = np.log(0.003), np.log(3.0)
+    u = (post[..., 2].ravel() - lo) / (hi - lo)
+    step_sd = np.diff(post[..., 3:], axis=-1).reshape(-1, model.n_knots - 1).std(axis=0)
+    ratio = step_sd / model.step_sd
+    # measured (20 000 steps): mean u 0.498, quantiles 0.103 / 0.496 / 0.895, step sd 0.99-1.01 of the prior's;
+    # the broken penalty gives sd ratios near 1/sqrt(1.3) = 0.88
+    ok = abs(u.mean() - 0.5) < 0.04 and abs(np.quantile(u, 0.9) - 0.9) < 0.04 and np.all(np.abs(ratio - 1.0) < 0.05)
+    assert ok != broken, (u.mean(), np.quantile(u, 0.9), ratio)
