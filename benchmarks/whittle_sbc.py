@@ -12,7 +12,7 @@ does not is the Whittle approximation's (the tapered bins' correlation, the mode
 both show is the code's.  Everything else is as in ``vida calibrate``: the fit seed, the starts from the
 paper's estimator (on the time-domain record, which only places the starts).
 
-The randomised PIT is the share of the post-burn-in draws below the truth; the 90 % coverage is the
+The PIT is the share of the post-burn-in draws (all walkers, unthinned) below the truth; the 90 % coverage is the
 share of records whose PIT lies in (0.05, 0.95).  Records are appended to
 ``reports/calibration/whittle_sbc/records.jsonl`` (a rerun continues); the report is
 ``reports/calibration/whittle_sbc/README.md``, beside the time-domain calibration's figures on the same
