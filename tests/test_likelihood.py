@@ -34,6 +34,40 @@ def test_expected_periodogram_matches_simulations(psd, sigma):
     assert abs(ratio[peak].mean() - 1) < 0.1
 
 
+def _high_band_response_ratio(n_sims=200):
+    """Force-only records (white force to the fine grid's Nyquist frequency, no noise): averaged
+    tapered periodogram over 9-15 Hz against every alias of the continuous-time response."""
+    omega0, gamma, level, oversample = 5.0, 0.4, 100.0, 8
+    acc = 0.0
+    for s in range(n_sims):
+        r = simulate_oscillator(omega0, gamma, white_psd(level), N / FPS, FPS, 0.0, rng=5000 + s, oversample=oversample)
+        acc = acc + tapered_power(r.y) / n_sims
+    f = np.arange(1, N // 2) * FPS / N
+    grid_nyquist = 0.5 * FPS * oversample
+    alias_sum = sum(transfer_power(2 * np.pi * (f + k * FPS), omega0, gamma) * (np.abs(f + k * FPS) < grid_nyquist)
+                    for k in range(-oversample // 2, oversample // 2 + 1))
+    expected = alias_sum * level / (2 * N / FPS)  # G |H|^2 / (2 N T) (the taper is normalised to unit power)
+    band = f >= 9.0
+    return float(np.mean(acc[band] / expected[band]))
+
+
+@pytest.mark.parametrize("compensated", [True, False])
+def test_simulated_force_keeps_its_spectrum_between_the_integrator_s_steps(compensated, monkeypatch):
+    """The integrator interpolates the fine-grid force linearly (power x sinc^4(f h)): without the
+    pre-emphasis the response over 9-15 Hz averaged 0.983 of the continuous-time one (a 2 % deficit at
+    the frame Nyquist frequency, which read the calibration's noise level low); with it, 1 to 0.04 %.
+    200 records x 360 bins: the mean has sd 0.4 %."""
+    import vida_bayes.simulate as simulate_module
+
+    if not compensated:
+        monkeypatch.setattr(simulate_module, "interpolation_compensated", lambda u: u)
+    ratio = _high_band_response_ratio()
+    if compensated:
+        assert abs(ratio - 1.0) < 0.009, ratio
+    else:
+        assert ratio < 0.99, ratio
+
+
 def test_untapered_periodogram_leaks_and_would_fail():
     # the reason for the taper: without it, leakage of a red spectrum swamps the high bins
     ratio = _averaged_ratio(red_psd(2000.0, 0.3, 5 / 3), 0.01, n_sims=30, taper=False)

@@ -75,6 +75,31 @@ class SimulatedRecord:
     extra: dict = field(default_factory=dict)
 
 
+def interpolation_compensated(u_fine):
+    """The fine-grid force pre-emphasised for the linear interpolation the ODE applies between its steps.
+
+    The exact first-order-hold discretisation (:func:`_discrete_oscillator`)
+    integrates the force interpolated linearly between grid steps ``h``, whose
+    power spectrum is the grid's times ``sinc⁴(f h)``: with 8 steps per frame
+    2.1 % short at the frame Nyquist frequency and 0.6 % at half of it, enough
+    to read the tracking noise low in calibration (the floor above the
+    resonance is partly force).  ``u - Δ²u / 12`` has the gain
+    ``1 + (π f h)² / 3 + O((f h)⁴)``, the inverse of ``sinc²`` to that order:
+    the interpolated force then has the grid's spectrum to 0.04 % at the frame
+    Nyquist frequency (8 steps per frame).  The ends repeat their neighbours.
+
+    Parameters
+    ----------
+    u_fine : ndarray, shape (m,)
+        Force on the fine grid (signal/s²).
+    """
+    u = np.asarray(u_fine, dtype=float)
+    if u.size < 3:
+        return u.copy()
+    padded = np.concatenate([u[:1], u, u[-1:]])
+    return u - (padded[2:] - 2.0 * u + padded[:-2]) / 12.0
+
+
 def _discrete_oscillator(omega0: float, gamma: float, h: float):
     """Numerator and denominator of the exact FOH discretisation (force -> displacement)."""
     A = np.array([[0.0, 1.0], [-omega0**2, -gamma]])
@@ -160,6 +185,7 @@ def simulate_oscillator(
     U_bl = U.copy()
     U_bl[f > 0.5 * fps] = 0.0
     u_bl_fine = np.fft.irfft(U_bl, n=m_fft)[:m]
+    u_fine = interpolation_compensated(u_fine)
 
     num, den = _discrete_oscillator(omega0, gamma, h)
     from scipy import signal as sps
