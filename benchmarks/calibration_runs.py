@@ -27,7 +27,7 @@ def row(folder: Path) -> str:
     p_min_name = min(params, key=lambda k: params[k]["uniformity_p"] if params[k]["uniformity_p"] is not None else 1.0)
     n = int(round(prov["duration"] * prov["fps"]))
     return (
-        f"| {prov['card']} | {s['n_simulations']} ({s['n_failed']} failed, {s.get('n_cap_hit', 0)} at the cap) | "
+        f"| {prov['card']}{'' if folder.name == prov['card'] else f' (`{folder.name}`)'} | {s['n_simulations']} ({s['n_failed']} failed, {s.get('n_cap_hit', 0)} at the cap) | "
         f"N = {n} ({prov['duration']:g} s at {prov['fps']:g} fps) | {wall / 60:.1f} min ({', '.join(executors)}) | "
         f"{prov['mean_simulation_s']:.1f} s | {min(cov.values()):.3f}–{max(cov.values()):.3f} "
         f"(band [{band[0]:.3f}, {band[1]:.3f}]; outside: {', '.join(outside) or 'none'}) | "

@@ -35,6 +35,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 OUT = ROOT / "reports" / "calibration" / "whittle_sbc"
 CARD, SEED, DURATION, FPS = "generic_oscillator", 2025, 60.0, 30.0
+#: the time-domain calibration of the same truths (seed 2025), compared beside
+TD_FOLDER = ROOT / "reports" / "calibration" / "generic_oscillator_seed2025"
 
 
 def one(index: int) -> dict:
@@ -81,7 +83,7 @@ def report(records: list[dict]) -> str:
     # the time-domain calibration's records on the same indices (the same truths)
     td = {}
     for i in idx:
-        f = ROOT / "reports" / "calibration" / CARD / "sims" / f"sim_{i:05d}.json"
+        f = TD_FOLDER / "sims" / f"sim_{i:05d}.json"
         if f.exists():
             td[i] = json.loads(f.read_text())
     td_names = {"log_omega0": "omega0", "log_gamma": "gamma", "log_sigma_noise": "sigma_noise"}
@@ -93,7 +95,7 @@ def report(records: list[dict]) -> str:
         "",
         f"{n} of the calibration's truths (seed {SEED}, indices {min(idx)}–{max(idx)}), each record's periodogram drawn "
         "as λ_true × Exp(1) (see the script's docstring); 99 % band of the 90 % coverage at this count: "
-        f"[{lo:.3f}, {hi:.3f}]. Beside it, the time-domain calibration (`reports/calibration/{CARD}/`) on the same "
+        f"[{lo:.3f}, {hi:.3f}]. Beside it, the time-domain calibration (`{TD_FOLDER.relative_to(ROOT).as_posix()}/`) on the same "
         "truths. Mean PIT ± its standard error (0.289/√n).",
         "",
         "| parameter | Whittle data: mean PIT | KS p | 90 % coverage | time-domain: mean PIT | KS p | 90 % coverage |",

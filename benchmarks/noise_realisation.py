@@ -1,0 +1,140 @@
+"""How much of a calibration run's σ_noise rank statistics the simulated noise itself decides.
+
+    python benchmarks/noise_realisation.py reports/calibration/generic_oscillator_seed2025 [more run folders]
+
+Where the tracking noise is well identified, the posterior of σ_noise is set by the noise power in the
+floor bins (those where the noise is more than half of the expected periodogram at the truth), and its
+randomised PIT follows from that power alone: ``Φ(-½ ln r / s)``, with ``r`` the floor bins' noise
+periodogram over its expectation and ``s`` the record's posterior sd of ln σ_noise (from its 90 %
+interval).  For each record of a committed run this rebuilds the simulation (the run's seeds; the noise
+``y - x`` exactly as the fit saw it), computes ``r``, and compares
+
+* the run's mean ln r with its null distribution: 40 sets of fresh Gaussian noise of the same σ on the
+  same floor bins (a fluctuation of the draws shows as a z-score, a biased simulator or kernel as a
+  shift of every set);
+* the observed mean PIT with the one predicted from the realised noise (a residual means the posterior
+  does not follow the data) and with the prediction under fresh noise (what an average seed gives).
+
+Records with a floor of fewer than 20 bins or a posterior sd of ln σ_noise of 0.05 or more are left out
+(there the force's share of the floor, not the noise, sets the posterior).  Output:
+``reports/calibration/noise_realisation.md``.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+OUT = ROOT / "reports" / "calibration" / "noise_realisation.md"
+NULL_SETS = 40
+MIN_FLOOR_BINS = 20
+MAX_SD = 0.05
+
+
+def analyse(folder: Path) -> dict:
+    """The realised floor noise and σ_noise's PIT for every usable record of one run folder."""
+    from scipy import stats
+
+    from vida_bayes.calibration._sim import simulation_seeds
+    from vida_bayes.cards import load_card
+    from vida_bayes.fit.likelihood import tapered_power
+    from vida_bayes.fit.model import OscillatorModel
+    from vida_bayes.fit.run import AUTO_DEBIAS_DECAYS
+    from vida_bayes.simulate import simulate_oscillator
+    from vida_bayes.simulate._card import truth_from_prior
+
+    run = json.loads((folder / "run.json").read_text())
+    card = load_card(run["card"])
+    seed, duration, fps = run["seed"], run["duration"], run["fps"]
+    n = int(round(duration * fps))
+    real, null, pit, pred_real, pred_null = [], [], [], [], []
+    files = sorted((folder / "sims").glob("sim_*.json"))
+    for f in files:
+        rec = json.loads(f.read_text())
+        if rec["status"] != "ok":
+            continue
+        i = rec["index"]
+        sim_rng, _, _ = simulation_seeds(seed, i)
+        kwargs, theta = truth_from_prior(card, duration, fps, sim_rng)
+        sim = simulate_oscillator(duration=duration, fps=fps, rng=sim_rng, **kwargs)
+        model = OscillatorModel(sim.y, 1.0 / fps, card)
+        if np.exp(theta[1]) * duration / 2 < AUTO_DEBIAS_DECAYS:
+            model.use_debiased()
+        lam, force = (np.asarray(a)[0] for a in model.expected_power(theta[None]))
+        floor = force < 0.5 * lam
+        p = rec["parameters"]["sigma_noise"]
+        sd = np.log(p["q95"] / p["q05"]) / (2 * stats.norm.ppf(0.95))
+        if floor.sum() < MIN_FLOOR_BINS or sd >= MAX_SD:
+            continue
+        expected = (lam - force)[floor]
+        log_r = np.log(np.mean(tapered_power(sim.y - sim.x)[floor] / expected))
+        g = np.random.default_rng([77, seed, i])
+        sigma = kwargs["sigma_noise"]
+        log_r_null = np.array([np.log(np.mean(tapered_power(sigma * g.standard_normal(n))[floor] / expected))
+                               for _ in range(NULL_SETS)])
+        real.append(log_r)
+        null.append(log_r_null)
+        pit.append(p["pit"])
+        pred_real.append(stats.norm.cdf(-0.5 * log_r / sd))
+        pred_null.append(float(np.mean(stats.norm.cdf(-0.5 * log_r_null / sd))))
+    real, null, pit, pred_real = map(np.asarray, (real, null, pit, pred_real))
+    set_means = null.mean(axis=0)
+    resid = pit - pred_real
+    all_pit = [json.loads(f.read_text())["parameters"]["sigma_noise"]["pit"] for f in files
+               if json.loads(f.read_text())["status"] == "ok"]
+    return {
+        "folder": folder.relative_to(ROOT).as_posix() if folder.is_relative_to(ROOT) else str(folder),
+        "seed": seed, "n_records": len(files), "n_used": len(real),
+        "mean_log_r": float(real.mean()), "null_mean": float(set_means.mean()), "null_sd": float(set_means.std(ddof=1)),
+        "z": float((real.mean() - set_means.mean()) / set_means.std(ddof=1)),
+        "pit_observed": float(pit.mean()), "pit_se": float(0.2887 / np.sqrt(len(pit))),
+        "pit_predicted": float(pred_real.mean()), "pit_predicted_null": float(np.mean(pred_null)),
+        "residual": float(resid.mean()), "residual_se": float(resid.std(ddof=1) / np.sqrt(len(resid))),
+        "spearman": float(stats.spearmanr(pit, pred_real)[0]),
+        "pit_all": float(np.mean(all_pit)), "ks_all": float(stats.kstest(all_pit, "uniform").pvalue),
+    }
+
+
+def main(argv=None) -> None:
+    warnings.simplefilter("ignore")
+    folders = [Path(a).resolve() for a in (argv if argv is not None else sys.argv[1:])]
+    if not folders:
+        raise SystemExit("usage: python benchmarks/noise_realisation.py RUN_FOLDER [RUN_FOLDER ...]")
+    t0 = time.perf_counter()
+    rows = [analyse(f) for f in folders]
+    lines = [
+        f"<!-- produced by: python benchmarks/noise_realisation.py {' '.join(r['folder'] for r in rows)} -->",
+        "## σ_noise's ranks against the realised tracking noise",
+        "",
+        "Per run: records with a noise floor of ≥ 20 bins and a posterior sd of ln σ_noise < 0.05 (the noise well",
+        "identified). r = the floor bins' noise periodogram over its expectation at the truth; the null is 40 sets",
+        "of fresh Gaussian noise on the same bins. Predicted PIT = Φ(−½ ln r / s), s the record's posterior sd of",
+        "ln σ_noise. See the script's docstring.",
+        "",
+        "| run | records used | mean ln r (realised) | null mean ± sd | z | mean PIT observed | predicted from the realised noise | predicted under fresh noise | observed − predicted | Spearman | all records: mean PIT, KS p |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| `{r['folder']}` (seed {r['seed']}) | {r['n_used']} of {r['n_records']} | {r['mean_log_r']:+.5f} | "
+            f"{r['null_mean']:+.5f} ± {r['null_sd']:.5f} | {r['z']:+.2f} | {r['pit_observed']:.3f} ± {r['pit_se']:.3f} | "
+            f"{r['pit_predicted']:.3f} | {r['pit_predicted_null']:.3f} | {r['residual']:+.3f} ± {r['residual_se']:.3f} | "
+            f"{r['spearman']:.2f} | {r['pit_all']:.3f}, {r['ks_all']:.3g} |"
+        )
+    lines += ["", f"Command: `python benchmarks/noise_realisation.py {' '.join(r['folder'] for r in rows)}` "
+              f"({time.perf_counter() - t0:.0f} s, {time.strftime('%Y-%m-%d')})", ""]
+    text = "\n".join(lines)
+    tmp = OUT.with_suffix(".md.tmp")
+    tmp.write_text(text)
+    tmp.replace(OUT)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
