@@ -15,6 +15,10 @@ interval).  For each record of a committed run this rebuilds the simulation (the
 * the observed mean PIT with the one predicted from the realised noise (a residual means the posterior
   does not follow the data) and with the prediction under fresh noise (what an average seed gives).
 
+``--seeds A B ...`` adds the realised statistic for whole runs that were never fitted (400 simulations of the
+generic card per seed, every record with a floor of ≥ 20 bins) beside one set of fresh noise: whether the
+simulator's noise is low at every seed or at some.
+
 Records with a floor of fewer than 20 bins or a posterior sd of ln σ_noise of 0.05 or more are left out
 (there the force's share of the floor, not the noise, sets the posterior).  Output:
 ``reports/calibration/noise_realisation.md``.
@@ -101,11 +105,48 @@ def analyse(folder: Path) -> dict:
     }
 
 
+def seed_statistic(seed: int, n_sims: int = 400, card_name: str = "generic_oscillator", duration: float = 60.0,
+                   fps: float = 30.0) -> tuple:
+    """``(mean ln r realised, its se, mean ln r of one fresh noise set, records)`` for a run never fitted."""
+    from vida_bayes.calibration._sim import simulation_seeds
+    from vida_bayes.cards import load_card
+    from vida_bayes.fit.likelihood import tapered_power
+    from vida_bayes.fit.model import OscillatorModel
+    from vida_bayes.fit.run import AUTO_DEBIAS_DECAYS
+    from vida_bayes.simulate import simulate_oscillator
+    from vida_bayes.simulate._card import truth_from_prior
+
+    card = load_card(card_name)
+    n = int(round(duration * fps))
+    real, fresh = [], []
+    for i in range(n_sims):
+        sim_rng, _, _ = simulation_seeds(seed, i)
+        kwargs, theta = truth_from_prior(card, duration, fps, sim_rng)
+        sim = simulate_oscillator(duration=duration, fps=fps, rng=sim_rng, **kwargs)
+        model = OscillatorModel(sim.y, 1.0 / fps, card)
+        if np.exp(theta[1]) * duration / 2 < AUTO_DEBIAS_DECAYS:
+            model.use_debiased()
+        lam, force = (np.asarray(a)[0] for a in model.expected_power(theta[None]))
+        floor = force < 0.5 * lam
+        if floor.sum() < MIN_FLOOR_BINS:
+            continue
+        expected = (lam - force)[floor]
+        real.append(np.log(np.mean(tapered_power(sim.y - sim.x)[floor] / expected)))
+        noise = kwargs["sigma_noise"] * np.random.default_rng([5, seed, i]).standard_normal(n)
+        fresh.append(np.log(np.mean(tapered_power(noise)[floor] / expected)))
+    real = np.asarray(real)
+    return float(real.mean()), float(real.std(ddof=1) / np.sqrt(len(real))), float(np.mean(fresh)), len(real)
+
+
 def main(argv=None) -> None:
     warnings.simplefilter("ignore")
-    folders = [Path(a).resolve() for a in (argv if argv is not None else sys.argv[1:])]
-    if not folders:
-        raise SystemExit("usage: python benchmarks/noise_realisation.py RUN_FOLDER [RUN_FOLDER ...]")
+    import argparse
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("folders", nargs="+", help="calibration run folders (vida calibrate --out)")
+    ap.add_argument("--seeds", type=int, nargs="*", default=[], help="also the realised statistic of these seeds' runs (no fits)")
+    args = ap.parse_args(argv)
+    folders = [Path(a).resolve() for a in args.folders]
     t0 = time.perf_counter()
     rows = [analyse(f) for f in folders]
     lines = [
@@ -127,7 +168,16 @@ def main(argv=None) -> None:
             f"{r['pit_predicted']:.3f} | {r['pit_predicted_null']:.3f} | {r['residual']:+.3f} ± {r['residual_se']:.3f} | "
             f"{r['spearman']:.2f} | {r['pit_all']:.3f}, {r['ks_all']:.3g} |"
         )
-    lines += ["", f"Command: `python benchmarks/noise_realisation.py {' '.join(r['folder'] for r in rows)}` "
+    if args.seeds:
+        lines += ["", "The realised statistic over whole runs, no fits (400 simulations per seed, every record with a floor of",
+                  "≥ 20 bins), beside one set of fresh noise on the same bins:", "",
+                  "| seed | records | mean ln r realised ± se | fresh noise |", "|---|---|---|---|"]
+        stats_by_seed = [(seed, *seed_statistic(seed)) for seed in args.seeds]
+        for seed, mean, se, fresh, k in stats_by_seed:
+            lines.append(f"| {seed} | {k} | {mean:+.5f} ± {se:.5f} | {fresh:+.5f} |")
+        lines.append(f"| all | | {np.mean([r[1] for r in stats_by_seed]):+.5f} | {np.mean([r[3] for r in stats_by_seed]):+.5f} |")
+    seeds_arg = f" --seeds {' '.join(map(str, args.seeds))}" if args.seeds else ""
+    lines += ["", f"Command: `python benchmarks/noise_realisation.py {' '.join(r['folder'] for r in rows)}{seeds_arg}` "
               f"({time.perf_counter() - t0:.0f} s, {time.strftime('%Y-%m-%d')})", ""]
     text = "\n".join(lines)
     tmp = OUT.with_suffix(".md.tmp")
