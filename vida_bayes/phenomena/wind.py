@@ -412,7 +412,10 @@ class WindPhenomenon(Phenomenon):
         omega0_2 = np.exp(2 * theta[:, 0])
         mean = self._x_rest(model, theta) + kappa * vbar**2 * (1 + ti**2) / omega0_2
         duration = model.n * model.dt
-        var_u_mean = (2 * kappa * vbar * ti * vbar) ** 2 * mean_variance(self.spectrum, duration * vbar / ls) * np.exp(theta[:, 3])
+        # a far-out proposal can underflow the length scale to 0: its terms become inf/nan, which the
+        # posterior maps to -inf, without a warning on the user's terminal
+        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+            var_u_mean = (2 * kappa * vbar * ti * vbar) ** 2 * mean_variance(self.spectrum, duration * vbar / ls) * np.exp(theta[:, 3])
         var = var_u_mean / omega0_2**2 + np.exp(2 * theta[:, 2]) / model.n
         return mean, var
 
