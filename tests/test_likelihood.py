@@ -54,9 +54,9 @@ def _high_band_response_ratio(n_sims=200):
 @pytest.mark.parametrize("compensated", [True, False])
 def test_simulated_force_keeps_its_spectrum_between_the_integrator_s_steps(compensated, monkeypatch):
     """The integrator interpolates the fine-grid force linearly (power x sinc^4(f h)): without the
-    pre-emphasis the response over 9-15 Hz averaged 0.983 of the continuous-time one (a 2 % deficit at
-    the frame Nyquist frequency, which read the calibration's noise level low); with it, 1 to 0.04 %.
-    200 records x 360 bins: the mean has sd 0.4 %."""
+    pre-emphasis the response over 9-15 Hz averaged 0.979 of the continuous-time one (2 % short at the
+    frame Nyquist frequency); with it 0.9995, and applied twice 1.021.  200 records x 360 bins: the mean
+    has sd 0.4 %."""
     import vida_bayes.simulate as simulate_module
 
     if not compensated:

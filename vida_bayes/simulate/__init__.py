@@ -81,9 +81,9 @@ def interpolation_compensated(u_fine):
     The exact first-order-hold discretisation (:func:`_discrete_oscillator`)
     integrates the force interpolated linearly between grid steps ``h``, whose
     power spectrum is the grid's times ``sinc⁴(f h)``: with 8 steps per frame
-    2.1 % short at the frame Nyquist frequency and 0.6 % at half of it, enough
-    to read the tracking noise low in calibration (the floor above the
-    resonance is partly force).  ``u - Δ²u / 12`` has the gain
+    2.1 % short at the frame Nyquist frequency and 0.6 % at half of it, where
+    the likelihood models a force of the stated PSD in continuous time.
+    ``u - Δ²u / 12`` has the gain
     ``1 + (π f h)² / 3 + O((f h)⁴)``, the inverse of ``sinc²`` to that order:
     the interpolated force then has the grid's spectrum to 0.04 % at the frame
     Nyquist frequency (8 steps per frame).  The ends repeat their neighbours.
