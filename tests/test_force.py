@@ -175,3 +175,40 @@ def test_exact_draws_chunk_within_the_memory_budget(monkeypatch):
     assert sum(k for k, _ in seen) == 60
     assert all(k * L <= F._CHUNK_ELEMENTS or k == 1 for k, L in seen), seen
     assert seen[-1] == (1, F.MAX_PERIOD)
+
+
+def test_conjugate_gradient_solve_equals_the_dense_solve_and_levinson(monkeypatch):
+    """The batched PCG Toeplitz solve against numpy's dense solve, on resonant covariances (cond up to ~1e7)."""
+    from scipy.linalg import toeplitz
+
+    n, dt = 600, 1 / FPS
+    lags = np.arange(n) * dt
+    rows = []
+    for gamma in (0.05, 0.5, 5.0):  # slow, moderate and fast decay
+        wd = np.sqrt(5.0**2 - gamma**2 / 4)
+        c = np.exp(-gamma * lags / 2) * (np.cos(wd * lags) + gamma / (2 * wd) * np.sin(wd * lags))
+        c[0] += 1e-6  # the tracking noise on the diagonal
+        rows.append(c)
+    c = np.array(rows + [rows[0]])
+    rhs = np.random.default_rng(3).standard_normal((4, n))
+    rhs[3] = 0.0  # a zero right-hand side stays zero
+    dense = np.array([np.linalg.solve(toeplitz(ci), ri) for ci, ri in zip(c, rhs)])
+    calls = []
+    real_levinson = F.solve_toeplitz
+    monkeypatch.setattr(F, "solve_toeplitz", lambda *a, **k: calls.append(1) or real_levinson(*a, **k))
+    got = F.solve_covariance(c, rhs)
+    scale = np.abs(dense).max(axis=1, keepdims=True) + 1e-300
+    assert np.all(np.abs(got - dense) / scale < 1e-7), np.max(np.abs(got - dense) / scale)
+    assert np.array_equal(got[3], np.zeros(n))
+    # normwise backward error |T x - r| / (|T| |x| + |r|): what a stable solver guarantees at any conditioning
+    T = [toeplitz(ci) for ci in c[:3]]
+    back = [np.linalg.norm(Ti @ gi - ri) / (np.linalg.norm(Ti, 2) * np.linalg.norm(gi) + np.linalg.norm(ri))
+            for Ti, gi, ri in zip(T, got, rhs)]
+    assert max(back) < 1e-12, back
+    # the moderately and fast-decaying rows converge by conjugate gradients alone
+    calls.clear()
+    F.solve_covariance(c[1:3], rhs[1:3])
+    assert calls == []
+    # no iterations: every row falls back to Levinson recursion, with the same answer
+    lev = F.solve_covariance(c, rhs, maxiter=0)
+    assert len(calls) == 3 and np.all(np.abs(lev - dense) / scale < 1e-7)

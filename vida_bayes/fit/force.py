@@ -32,17 +32,20 @@ is within 1e-4 of a dense conditional built by quadrature, the largest
 error at the first sample, from the long-range covariance of a red force).
 Then::
 
-    E[z | y]  = C_zy C_yy⁻¹ y                        (Levinson: O(N²) per draw)
+    E[z | y]  = C_zy C_yy⁻¹ y                        (conjugate gradients, solve_covariance)
     z | y     = z_s + C_zy C_yy⁻¹ (y - y_s)          (Matheron's rule)
 
 with ``(z_s, y_s)`` a joint prior draw made by circulant embedding on the
 period ``L`` (consistent with the covariances above, so the draw is exact).
 Nothing is periodic in the record itself: the ends are as good as the data
-allow.  Cost: one Levinson solve per draw plus a few FFTs of length ``L``,
-vectorised over draws (measured on a shared 2-core machine: 200 draws at
-N = 1800 in about 2 s; 75 ms per draw at N = 6000 and 0.7 s per draw at
-N = 18000), so above :data:`EXACT_MAX_N` samples ``method="auto"`` falls back
-to the circular method below (ask for ``method="exact"`` to insist).
+allow.  Cost: one preconditioned conjugate-gradient Toeplitz solve per draw
+(:func:`solve_covariance`; Levinson recursion, O(N²), where it does not
+converge) plus a few FFTs of length ``L``, vectorised over draws (measured on
+the 2-core machine, 2026-12-18: 200 draws at N = 1800 in 0.9-1.0 s, 1.7 s
+with Levinson for every draw; 11 ms per draw at N = 6000, 30-36 ms at
+N = 18000 and 0.8 s at N = 180000, where the fine grid's FFTs dominate), so above
+:data:`EXACT_MAX_N` samples ``method="auto"`` falls back to the circular
+method below (ask for ``method="exact"`` to insist).
 
 **Circular Wiener filter** (:func:`wiener_draws`, the fallback).  The DFT
 coefficients of the force, paper convention, bins ``nu = 1 .. floor(N/2)-1``,
@@ -69,9 +72,9 @@ from scipy.linalg import solve_toeplitz
 from ..oscillator import transfer_function
 from .spectrum import interpolation_matrix
 
-#: Above this many samples ``method="auto"`` uses the circular Wiener filter (Levinson is O(N²)
-#: per draw: about 35 ms per draw here, 7 s for the 200 draws of a fit folder; 0.7 s per draw at N = 18000).
-EXACT_MAX_N = 4000
+#: Above this many samples ``method="auto"`` uses the circular Wiener filter: the exact draws cost
+#: 30-36 ms each at N = 18000 (7 s for a fit folder's 200) and 0.8 s each at N = 180000.
+EXACT_MAX_N = 20000
 #: The fine grid's period is at least this many record lengths.
 MIN_PERIOD_FACTOR = 8
 #: e-folds of the oscillator covariance's decay required over ``L - N`` lags (exp(-14) ≈ 1e-6).
@@ -80,6 +83,10 @@ PERIOD_EFOLDS = 14.0
 MAX_PERIOD = 1 << 23
 #: Relative residual of the Toeplitz solve above which it is refined once.
 RESIDUAL_TOL = 1e-8
+#: Relative residual at which the conjugate-gradient solve (:func:`solve_covariance`) stops.
+PCG_TOL = 1e-10
+#: Conjugate-gradient iterations after which a draw's system is solved by Levinson recursion instead.
+PCG_MAX_ITER = 300
 #: Float64 elements per work array (bounds the draws handled together).
 _CHUNK_ELEMENTS = 1 << 21
 
@@ -302,17 +309,94 @@ def _exact_chunk(model, theta, latent, y, L, rng, mean_only):
         Ys = W * A + spfft.rfft(rng.standard_normal((s, L)), axis=1) * np.sqrt(lam_a)
         y_s = spfft.irfft(Ys, n=L, axis=1)[:, :n] + np.sqrt(sigma2)[:, None] * rng.standard_normal((s, n))
         r = y[None, :] - y_s
-    alpha = np.empty((s, n))
-    for i in range(s):
-        alpha[i] = solve_toeplitz(c_yy[i], r[i], check_finite=False)
-    # Levinson is only weakly stable: measured residuals <= 1e-9 even at condition numbers ~1e13, but
-    # check them (two FFTs) and refine once where they are not small
+    alpha = solve_covariance(c_yy, r)
+    # an independent check on the period-L covariance (two FFTs): refine once where the residual is not small
     res = r - _apply(lam_y, sigma2, alpha, L)
     bad = np.linalg.norm(res, axis=1) > RESIDUAL_TOL * np.linalg.norm(r, axis=1)
     for i in np.flatnonzero(bad):
         alpha[i] += solve_toeplitz(c_yy[i], res[i], check_finite=False)
     z = z + spfft.irfft(spfft.rfft(alpha, n=L, axis=1) * cross, n=L, axis=1)[:, :n]
     return z - z.mean(axis=1, keepdims=True)
+
+
+def solve_covariance(c, r, tol: float = PCG_TOL, maxiter: int = PCG_MAX_ITER) -> np.ndarray:
+    """``T_i⁻¹ r_i`` for the symmetric positive-definite Toeplitz matrices ``T_i`` with first rows ``c_i``.
+
+    Preconditioned conjugate gradients, batched over rows: the Toeplitz product
+    by FFT on a circulant of period ``2N`` (exact), preconditioned by T. Chan's
+    optimal circulant of period ``N``, whose eigenvalues (the Fourier
+    vectors' Rayleigh quotients of ``T``) are positive for a positive-definite
+    ``T``.  A row stops once its residual is below ``tol`` of ``|r_i|``; the
+    true residual ``r - T x`` is then recomputed (the recursive one drifts
+    from it by rounding where ``T`` is ill-conditioned) and the iteration
+    restarted from ``x`` once where it is not.  Rows still above ``tol``, or
+    whose preconditioner is not positive (``T`` not positive definite to
+    rounding), are solved by Levinson recursion
+    (:func:`scipy.linalg.solve_toeplitz`).  Cost: four FFTs per iteration
+    (lengths ``2N`` and ``N``) against Levinson's ``O(N²)``: measured per draw
+    of a fit, 1.7 ms against 5.1 ms at N = 1800, 13-27 ms against 530 ms at
+    N = 18000.
+
+    Parameters
+    ----------
+    c : ndarray, shape (S, N)
+        Autocovariances at lags ``0 .. N-1`` (the diagonal's noise included).
+    r : ndarray, shape (S, N)
+    """
+    c = np.asarray(c, dtype=float)
+    r = np.asarray(r, dtype=float)
+    s, n = c.shape
+    out = np.zeros((s, n))
+    norm_r = np.linalg.norm(r, axis=1)
+    rows = np.flatnonzero(norm_r > 0)  # a zero right-hand side has the zero solution
+    levinson = rows if n < 2 else np.array([], dtype=int)
+    if n >= 2 and len(rows):
+        cc = c[rows]
+        embed = np.zeros((len(rows), 2 * n))
+        embed[:, :n] = cc
+        embed[:, n + 1 :] = cc[:, :0:-1]
+        eig = spfft.rfft(embed, axis=1).real  # the circulant of period 2N is symmetric: real eigenvalues
+        k = np.arange(n)
+        chan = ((n - k) * cc + k * np.concatenate([cc[:, :1], cc[:, :0:-1]], axis=1)) / n
+        eig_pre = spfft.rfft(chan, axis=1).real
+        matvec = lambda x, sel: spfft.irfft(spfft.rfft(x, 2 * n, axis=1) * eig[sel], 2 * n, axis=1)[:, :n]  # noqa: E731
+        precond = lambda x, sel: spfft.irfft(spfft.rfft(x, axis=1) / eig_pre[sel], n, axis=1)  # noqa: E731
+        bound = tol * norm_r[rows]
+        x = np.zeros((len(rows), n))
+        todo = np.flatnonzero(np.all(eig_pre > 0, axis=1))
+        levinson = rows[np.setdiff1d(np.arange(len(rows)), todo)]
+        for attempt in range(2):
+            if len(todo) == 0:
+                break
+            res = r[rows[todo]] - (matvec(x[todo], todo) if attempt else 0.0)
+            _pcg(x, res, todo, bound, matvec, precond, maxiter)
+            true = np.linalg.norm(r[rows[todo]] - matvec(x[todo], todo), axis=1)
+            todo = todo[true > bound[todo]]
+        out[rows] = x
+        levinson = np.concatenate([levinson, rows[todo]])
+    for i in levinson:
+        out[i] = solve_toeplitz(c[i], r[i], check_finite=False)
+    return out
+
+
+def _pcg(x, res, todo, bound, matvec, precond, maxiter):
+    """Conjugate-gradient iterations on the rows ``todo`` of ``x`` in place (``res``: their residuals)."""
+    z = precond(res, todo)
+    p = z.copy()
+    rz = np.einsum("ij,ij->i", res, z)
+    for _ in range(maxiter):
+        q = matvec(p, todo)
+        a = rz / np.einsum("ij,ij->i", p, q)
+        x[todo] += a[:, None] * p
+        res -= a[:, None] * q
+        keep = np.linalg.norm(res, axis=1) > bound[todo]
+        if not keep.any():
+            return
+        todo, p, rz, res = todo[keep], p[keep], rz[keep], res[keep]
+        z = precond(res, todo)
+        rz_new = np.einsum("ij,ij->i", res, z)
+        p = z + (rz_new / rz)[:, None] * p
+        rz = rz_new
 
 
 def _apply(lam, sigma2, x, L):
