@@ -118,16 +118,22 @@ def likelihood():
     # are timed in turn, three times, and each figure is the median (the machine is shared)
     with threadpool_limits(limits=1, user_api="blas"):
         runs = [(_per_call(lambda: model(theta), 400) / w, _per_call(lambda: debiased(theta), 100) / w,
+                 _per_call(lambda: model.log_likelihood(theta), 400) / w,
+                 _per_call(lambda: debiased.log_likelihood(theta), 100) / w,
                  _per_call(celerite_call, 300)) for _ in range(3)]
-    whittle, deb, cel = np.median(np.array(runs), axis=0)
+    whittle, deb, whittle_ll, deb_ll, cel = np.median(np.array(runs), axis=0)
     _write(
         "likelihood",
-        "Log-posterior cost per walker-evaluation (24 walkers, N = 1800, the prior included) against one\n"
-        "evaluation of celerite2's SHOTerm GP likelihood on the same record, in the same run.\n\n"
-        "| N | likelihood | vida_bayes (per walker-evaluation) | celerite2 SHOTerm GP (per evaluation) | ratio |\n"
-        "|---|---|---|---|---|\n"
-        f"| 1800 | tapered Whittle | {whittle * 1e6:.1f} µs | {cel * 1e6:.0f} µs | {cel / whittle:.1f}× |\n"
-        f"| 1800 | debiased Whittle | {deb * 1e6:.1f} µs | {cel * 1e6:.0f} µs | {cel / deb:.1f}× |",
+        "Cost per walker-evaluation (24 walkers, N = 1800) of the likelihood alone and of the log posterior\n"
+        "(the prior and the parameter transform included: what the sampler calls), against one evaluation of\n"
+        "celerite2's SHOTerm GP likelihood on the same record, in the same run.\n\n"
+        "| N | likelihood | vida_bayes likelihood (per walker-evaluation) | ratio | vida_bayes log posterior | ratio "
+        "| celerite2 SHOTerm GP (per evaluation) |\n"
+        "|---|---|---|---|---|---|---|\n"
+        f"| 1800 | tapered Whittle | {whittle_ll * 1e6:.1f} µs | {cel / whittle_ll:.1f}× | {whittle * 1e6:.1f} µs "
+        f"| {cel / whittle:.1f}× | {cel * 1e6:.0f} µs |\n"
+        f"| 1800 | debiased Whittle | {deb_ll * 1e6:.1f} µs | {cel / deb_ll:.1f}× | {deb * 1e6:.1f} µs "
+        f"| {cel / deb:.1f}× | {cel * 1e6:.0f} µs |",
     )
 
 
