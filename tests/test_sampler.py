@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from vida_bayes.fit.sampler import (
+    SplitSlabProposal,
     StudentTProposal,
     _autocorr_time,
     _moves,
@@ -80,6 +81,65 @@ def test_expected_acceptance_and_weights():
     assert good.agrees_with(StudentTProposal(MEAN + 0.05, COV * 1.1))
     assert not good.agrees_with(StudentTProposal(MEAN + 1.0, COV))
     assert np.allclose(good.sd(), np.sqrt(np.diag(COV)))
+
+
+def _arm_log_prob(x):
+    """A split-like target: ``l`` (column 1) in a bulk plus a long flat arm out to a bound (the noise's
+    prior bound), the other two coordinates shifting with ``l`` until the arm's far part, where they settle."""
+    x = np.atleast_2d(x)
+    l = x[:, 1]
+    bulk = np.log(0.85) - 0.5 * ((l + 2.0) / 0.7) ** 2 - np.log(0.7 * np.sqrt(2 * np.pi))
+    arm = np.where((l > -1.0) & (l < 4.0), np.log(0.15 / 5.0), -np.inf)
+    rest = np.column_stack([x[:, 0] - 0.5 * np.minimum(l, 1.0), x[:, 2] + np.minimum(l, 1.0)])
+    return np.logaddexp(bulk, arm) - 0.5 * np.sum(rest**2, axis=1) / 0.3**2
+
+
+def _arm_draws(rng, n):
+    l = np.where(rng.random(n) < 0.85, -2.0 + 0.7 * rng.standard_normal(n), rng.uniform(-1.0, 4.0, n))
+    return np.column_stack([0.5 * np.minimum(l, 1.0) + 0.3 * rng.standard_normal(n), l, -np.minimum(l, 1.0) + 0.3 * rng.standard_normal(n)])
+
+
+class _SlabsWithoutDefensiveTerm(SplitSlabProposal):
+    """Draws from the full mixture but reports the slab density alone: a wrong Hastings ratio."""
+
+    def log_density(self, x):
+        d = self.defensive
+        self.defensive = 1e-300
+        try:
+            return super().log_density(x)
+        finally:
+            self.defensive = d
+
+
+@pytest.mark.parametrize("cls, ok", [(SplitSlabProposal, True), (_SlabsWithoutDefensiveTerm, False)])
+def test_split_slab_proposal_samples_a_target_with_a_long_arm(cls, ok):
+    rng = np.random.default_rng(5)
+    # fitted to a short, truncated "warm-up" (the tail beyond l = 2 unseen), as in a fit
+    warm = _arm_draws(rng, 3000)
+    warm = warm[warm[:, 1] < 1.5]
+    q = cls(warm, split_index=1)
+    walkers = 16
+    p0 = _arm_draws(rng, walkers)
+    sampler = emcee.EnsembleSampler(walkers, 3, _arm_log_prob, moves=[(emcee.moves.MHMove(q), 1.0)], vectorize=True)
+    sampler.random_state = np.random.RandomState(2).get_state()
+    sampler.run_mcmc(p0, 4000, progress=False)
+    flat = sampler.get_chain(discard=200, flat=True)
+    exact = _arm_draws(np.random.default_rng(9), 200_000)
+    close = (np.allclose(flat.mean(axis=0), exact.mean(axis=0), atol=0.05)
+             and np.allclose(flat.std(axis=0), exact.std(axis=0), rtol=0.05)
+             and abs(np.mean(flat[:, 1] > 2.0) - np.mean(exact[:, 1] > 2.0)) < 0.01)  # the arm's unseen part is reached
+    assert close == ok, (flat.mean(axis=0), exact.mean(axis=0), flat.std(axis=0), exact.std(axis=0))
+    if ok:
+        # one accepted jump decorrelates a walker, along the arm too (measured: tau 2.6-3.0 steps) ...
+        tau = _autocorr_time(sampler.get_chain(discard=200))
+        assert np.nanmax(tau) < 5, tau
+        # ... where one ellipsoid fitted to the same warm-up sticks (measured: tau(l) 52, and the arm's
+        # unseen part held 2.9 % of the draws against 5.9 %)
+        t = StudentTProposal(warm.mean(axis=0), np.cov(warm, rowvar=False))
+        ref = emcee.EnsembleSampler(walkers, 3, _arm_log_prob, moves=[(emcee.moves.MHMove(t), 1.0)], vectorize=True)
+        ref.random_state = np.random.RandomState(2).get_state()
+        ref.run_mcmc(p0, 4000, progress=False)
+        assert _autocorr_time(ref.get_chain(discard=200))[1] > 3 * tau[1]
 
 
 def test_vectorised_autocorrelation_time_equals_emcee():
@@ -301,3 +361,5 @@ def test_the_fit_s_sampler_on_the_prior_alone_returns_the_prior_the_calibration_
     # the broken penalty gives sd ratios near 1/sqrt(1.3) = 0.88
     ok = abs(u.mean() - 0.5) < 0.04 and abs(np.quantile(u, 0.9) - 0.9) < 0.04 and np.all(np.abs(ratio - 1.0) < 0.05)
     assert ok != broken, (u.mean(), np.quantile(u, 0.9), ratio)
+
+

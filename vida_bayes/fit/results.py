@@ -258,7 +258,8 @@ def _moves_text(run) -> str:
     de = 1.0 - w
     text = f"DEMove {0.8 * de * share:.2f} + DESnookerMove {0.2 * de * share:.2f}"
     if w > 0:
-        text = f"Student-t independence MH {w * share:.2f} + " + text
+        kind = getattr(run, "independence_proposal", "Student-t")
+        text = f"{kind} independence MH {w * share:.2f} + " + text
     if floor:
         text += f" + noise-floor split random walk {FLOOR_WEIGHT:.2f}, in floor coordinates (ln F, ln A/B)"
     return text

@@ -5,7 +5,8 @@
   optima at ``gamma -> 0`` (DESIGN.md) that a single start can fall into.
 * :func:`run_emcee` — an ``EnsembleSampler`` started in the Laplace ellipse
   around the mode.  An adaptive, discarded warm-up fits a
-  :class:`StudentTProposal` to the ensemble; the main run mixes its
+  :class:`StudentTProposal` to the ensemble (in floor coordinates also a
+  :class:`SplitSlabProposal`, kept where it is accepted more); the main run mixes its
   independence Metropolis–Hastings proposals (as many as their measured
   acceptance justifies, :func:`independence_weight`) with differential-evolution
   moves (``DEMove``, ``DESnookerMove``; DE alone gave τ of 40–50 steps on 11
@@ -28,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import optimize
+from scipy.special import gammaln, logsumexp
 
 
 @dataclass
@@ -49,6 +51,8 @@ class SamplerRun:
     tau_history : list of (steps, max tau)
     n_reset : int
         Walkers re-seeded from the others during the (discarded) warm-up.
+    independence_proposal : str
+        Which independence proposal the main run used (``"Student-t"`` or ``"split slabs + Student-t"``).
     floor_coordinates : bool
         Whether the sampler worked in :class:`FloorCoordinates` (``chain`` is always in ``theta``).
     """
@@ -66,6 +70,7 @@ class SamplerRun:
     n_reset: int = 0
     independence_acceptance: float = 0.0
     independence_weight: float = 0.0
+    independence_proposal: str = "Student-t"
     floor_coordinates: bool = False
 
 
@@ -303,6 +308,106 @@ class StudentTProposal:
         return cls(flat.mean(axis=0), np.cov(flat, rowvar=False), **kwargs)
 
 
+class SplitSlabProposal:
+    """Independence proposal for sampling in :class:`FloorCoordinates`: slabs along the noise-floor split.
+
+    ``q(l, rest) = (1 - defensive) h(l) N(rest | mu(l), s² Σ) + defensive t(l, rest)``:
+
+    * ``h``: a histogram of the warm-up's split ``l = ln(A/B)`` over ``bins``
+      equal bins from ``0.1 R`` below its smallest value to ``extension R``
+      above its largest (``R`` their range), a share ``flat`` of it spread
+      evenly.  The extension is on the arm's side: there the noise lies far
+      below the floor, the likelihood no longer depends on it, and the
+      posterior follows the noise's log-uniform prior out towards its bound,
+      further than a short warm-up reaches.
+    * ``mu(l)``: the mean of the other coordinates among the warm-up draws in
+      ``l``'s bin (bins with fewer than ``min_count`` draws take the nearest
+      filled bin's: beyond the warm-up's reach the arm's conditional is its
+      noise-free limit); ``Σ`` the pooled within-bin covariance, ``s = scale``.
+    * ``t``: :class:`StudentTProposal` fitted to the same draws, which keeps
+      ``posterior / proposal`` bounded in every direction.
+
+    One ellipsoid cannot follow the split's marginal, which is skewed with a
+    long flat arm, nor the other coordinates' shift along it.  Measured on the
+    fit benchmark's white-force record (2026-12-18, 8 seeds): independence
+    acceptance 0.38-0.71 against 0.28-0.41, τ(σ_noise) 6.5-12 steps against
+    14-38, bulk ESS per second (``fit_signal``) 401-551 against 261-363.
+
+    Parameters
+    ----------
+    draws : ndarray, shape (S, D)
+        Warm-up draws in the sampling coordinates.
+    split_index : int
+        Column of ``l``.
+    """
+
+    def __init__(self, draws, split_index: int, bins: int = 12, flat: float = 0.2, extension: float = 0.5,
+                 defensive: float = 0.2, scale: float = 1.1, min_count: int = 20):
+        x = np.asarray(draws, dtype=float)
+        self.index = int(split_index)
+        self.defensive = float(defensive)
+        self.t = StudentTProposal(x.mean(axis=0), np.cov(x, rowvar=False))
+        split = x[:, self.index]
+        rest = np.delete(x, self.index, axis=1)
+        lo, hi = float(split.min()), float(split.max())
+        span = max(hi - lo, 1e-6)
+        self.edges = np.linspace(lo - 0.1 * span, hi + extension * span, bins + 1)
+        self.width = self.edges[1] - self.edges[0]
+        k = self._bin(split)
+        counts = np.bincount(k, minlength=bins).astype(float)
+        self.p_bin = (1.0 - flat) * counts / counts.sum() + flat / bins
+        filled = np.flatnonzero(counts >= min_count)
+        if len(filled) == 0:
+            filled = np.array([int(np.argmax(counts))])
+        own = np.array([filled[np.argmin(np.abs(filled - b))] for b in range(bins)])
+        self.mu = np.array([rest[k == own[b]].mean(axis=0) for b in range(bins)])
+        cov = np.cov(rest - self.mu[k], rowvar=False) * scale**2
+        cov += 1e-12 * max(float(np.trace(cov)) / len(cov), 1e-300) * np.eye(len(cov))
+        self.chol = np.linalg.cholesky(cov)
+        self._inv_chol = np.linalg.inv(self.chol)
+        d = x.shape[1]
+        nu = self.t.nu
+        self._t_norm = (gammaln((nu + d) / 2) - gammaln(nu / 2) - 0.5 * d * np.log(nu * np.pi)
+                        - float(np.sum(np.log(np.diag(self.t.chol)))))
+        self._g_norm = -0.5 * (d - 1) * np.log(2 * np.pi) - float(np.sum(np.log(np.diag(self.chol))))
+
+    @classmethod
+    def from_chain(cls, chain, split_index: int, walkers=None, **kwargs) -> "SplitSlabProposal":
+        """Fit to the draws of ``chain`` (steps, walkers, D), optionally only some walkers."""
+        if walkers is not None:
+            chain = chain[:, walkers]
+        return cls(chain.reshape(-1, chain.shape[-1]), split_index, **kwargs)
+
+    def _bin(self, split):
+        return np.clip(np.searchsorted(self.edges, split) - 1, 0, len(self.edges) - 2)
+
+    def log_density(self, x) -> np.ndarray:
+        """``ln q(x)`` (normalised), for ``x`` of shape (W, D)."""
+        x = np.asarray(x, dtype=float)
+        split = x[:, self.index]
+        k = self._bin(split)
+        inside = (split >= self.edges[0]) & (split <= self.edges[-1])
+        with np.errstate(divide="ignore"):
+            log_h = np.where(inside, np.log(self.p_bin[k] / self.width), -np.inf)
+        z = (np.delete(x, self.index, axis=1) - self.mu[k]) @ self._inv_chol.T
+        slab = log_h + self._g_norm - 0.5 * np.einsum("ij,ij->i", z, z)
+        heavy = self.t.log_density(x) + self._t_norm
+        return np.logaddexp(np.log1p(-self.defensive) + slab, np.log(self.defensive) + heavy)
+
+    def __call__(self, coords, random):
+        """emcee ``MHMove`` proposal: ``(proposed, ln q(old) - ln q(new))``."""
+        n, d = coords.shape
+        heavy, _ = self.t(coords, random)
+        k = np.minimum(np.searchsorted(np.cumsum(self.p_bin), random.uniform(size=n) * self.p_bin.sum()),
+                       len(self.p_bin) - 1)
+        split = self.edges[k] + self.width * random.uniform(size=n)
+        rest = self.mu[k] + random.standard_normal((n, d - 1)) @ self.chol.T
+        proposed = np.insert(rest, self.index, split, axis=1)
+        use_heavy = random.uniform(size=n) < self.defensive
+        proposed[use_heavy] = heavy[use_heavy]
+        return proposed, self.log_density(coords) - self.log_density(proposed)
+
+
 class FloorCoordinates:
     """Sampling coordinates that straighten the ridge where the high-frequency floor is split.
 
@@ -423,6 +528,10 @@ def independence_weight(acceptance: float) -> float:
     return 0.0
 
 
+#: Whether a warm-up in floor coordinates also fits a :class:`SplitSlabProposal` and keeps it where its
+#: expected acceptance is higher than the Student-t's.
+SPLIT_SLABS = True
+
 #: Longest warm-up, in stages of ``min(check_every, WARMUP_STAGE_STEPS)`` steps (it usually ends after two).
 MAX_WARMUP_STAGES = 8
 WARMUP_STAGE_STEPS = 250
@@ -483,7 +592,7 @@ def run_emcee(
         # warm-up, discarded: walkers that start in a poorly identified corner (e.g. a high-frequency
         # force knot standing in for tracking noise) can stay stranded; re-seed them from the others
         n_reset = 0
-        proposal, weight, accept = None, 0.0, 0.0
+        proposal, fitted, weight, accept = None, None, 0.0, 0.0
         stage_steps = min(settings.check_every, WARMUP_STAGE_STEPS)
         for stage in range(MAX_WARMUP_STAGES):
             sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, moves=_moves(proposal, weight, floor), vectorize=True)
@@ -493,7 +602,7 @@ def run_emcee(
             moved = np.any(np.diff(warm_chain, axis=0) != 0, axis=2).mean(axis=0)
             stuck, _ = find_stuck_walkers(warm, moved)
             good = np.setdiff1d(np.arange(n_walkers), stuck)
-            previous, proposal = proposal, StudentTProposal.from_chain(warm_chain, good)
+            previous, fitted = fitted, StudentTProposal.from_chain(warm_chain, good)
             if len(stuck):
                 donors = np.random.RandomState(seed % (2**32) + 1 + stage).choice(good, size=len(stuck))
                 reseeded = state.coords.copy()
@@ -501,11 +610,17 @@ def run_emcee(
                 state = emcee.State(reseeded, random_state=state.random_state)
                 n_reset += len(stuck)
             rng_acc = np.random.RandomState(seed % (2**32) + 10 + stage)
-            accept = expected_acceptance(proposal, log_prob, state.coords[good], None, rng_acc)
+            proposal, accept = fitted, expected_acceptance(fitted, log_prob, state.coords[good], None, rng_acc)
+            if coords is not None and SPLIT_SLABS:
+                # the slabs where they fit the posterior better (the split's arm); either is a valid fixed kernel
+                slabs = SplitSlabProposal.from_chain(warm_chain, coords.sigma_index, good)
+                accept_slabs = expected_acceptance(slabs, log_prob, state.coords[good], None, rng_acc)
+                if accept_slabs > accept:
+                    proposal, accept = slabs, accept_slabs
             weight = independence_weight(accept)
             # the warm-up ends once the ensemble has settled: two stages that agree on the posterior's
             # location and spread (a slowly spreading ensemble would fit too narrow a proposal)
-            if stage >= 1 and not len(stuck) and previous.agrees_with(proposal):
+            if stage >= 1 and not len(stuck) and previous.agrees_with(fitted):
                 break
         sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, moves=_moves(proposal, weight, floor), vectorize=True)
         bar = None
@@ -573,6 +688,7 @@ def run_emcee(
         n_reset=n_reset,
         independence_acceptance=accept,
         independence_weight=weight,
+        independence_proposal="split slabs + Student-t" if isinstance(proposal, SplitSlabProposal) else "Student-t",
         floor_coordinates=coords is not None,
     )
 
