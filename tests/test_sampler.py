@@ -103,14 +103,10 @@ class _SlabsWithoutDefensiveTerm(SplitSlabProposal):
     """Draws from the full mixture but reports the slab density alone: a wrong Hastings ratio."""
 
     def log_density(self, x):
-        d = self.defensive
-        self.defensive = 1e-300
-        try:
-            return super().log_density(x)
-        finally:
-            self.defensive = d
+        return self._log_parts(x)[0]
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the wrong ratio's -inf - -inf
 @pytest.mark.parametrize("cls, ok", [(SplitSlabProposal, True), (_SlabsWithoutDefensiveTerm, False)])
 def test_split_slab_proposal_samples_a_target_with_a_long_arm(cls, ok):
     rng = np.random.default_rng(5)

@@ -369,7 +369,13 @@ class SplitSlabProposal:
         nu = self.t.nu
         self._t_norm = (gammaln((nu + d) / 2) - gammaln(nu / 2) - 0.5 * d * np.log(nu * np.pi)
                         - float(np.sum(np.log(np.diag(self.t.chol)))))
-        self._g_norm = -0.5 * (d - 1) * np.log(2 * np.pi) - float(np.sum(np.log(np.diag(self.chol))))
+        g_norm = -0.5 * (d - 1) * np.log(2 * np.pi) - float(np.sum(np.log(np.diag(self.chol))))
+        # the mixture's weights folded into the constants: ln((1 - defensive) h_k) + ln N's, ln(defensive) + ln t's
+        self._log_h = np.log1p(-self.defensive) + np.log(self.p_bin / self.width) + g_norm
+        self._t_norm += np.log(self.defensive)
+        self._rest = np.delete(np.arange(d), self.index)
+        self._cdf = np.cumsum(self.p_bin) / self.p_bin.sum()
+        self._memo = ()
 
     @classmethod
     def from_chain(cls, chain, split_index: int, walkers=None, **kwargs) -> "SplitSlabProposal":
@@ -379,33 +385,51 @@ class SplitSlabProposal:
         return cls(chain.reshape(-1, chain.shape[-1]), split_index, **kwargs)
 
     def _bin(self, split):
-        return np.clip(np.searchsorted(self.edges, split) - 1, 0, len(self.edges) - 2)
+        return np.searchsorted(self.edges[1:-1], split)  # 0 .. bins-1, the end bins open
 
-    def log_density(self, x) -> np.ndarray:
-        """``ln q(x)`` (normalised), for ``x`` of shape (W, D)."""
+    def _log_parts(self, x):
+        """``(ln (1 - defensive) h N, ln defensive t)`` at ``x`` (W, D)."""
         x = np.asarray(x, dtype=float)
         split = x[:, self.index]
         k = self._bin(split)
-        inside = (split >= self.edges[0]) & (split <= self.edges[-1])
-        with np.errstate(divide="ignore"):
-            log_h = np.where(inside, np.log(self.p_bin[k] / self.width), -np.inf)
-        z = (np.delete(x, self.index, axis=1) - self.mu[k]) @ self._inv_chol.T
-        slab = log_h + self._g_norm - 0.5 * np.einsum("ij,ij->i", z, z)
-        heavy = self.t.log_density(x) + self._t_norm
-        return np.logaddexp(np.log1p(-self.defensive) + slab, np.log(self.defensive) + heavy)
+        z = (x[:, self._rest] - self.mu[k]) @ self._inv_chol.T
+        slab = self._log_h[k] - 0.5 * np.einsum("ij,ij->i", z, z)
+        slab[(split < self.edges[0]) | (split > self.edges[-1])] = -np.inf
+        return slab, self.t.log_density(x) + self._t_norm
+
+    def log_density(self, x) -> np.ndarray:
+        """``ln q(x)`` (normalised), for ``x`` of shape (W, D)."""
+        return np.logaddexp(*self._log_parts(x))
+
+    def _log_density_memo(self, x):
+        """:meth:`log_density`, reusing the values of the last call's rows that ``x`` repeats exactly
+        (an MH step's walkers are where the last one left them: at its proposals or its starts)."""
+        out = np.empty(len(x))
+        todo = np.ones(len(x), dtype=bool)
+        for rows, values in self._memo:
+            if rows.shape == x.shape:
+                hit = todo & np.all(x == rows, axis=1)
+                out[hit] = values[hit]
+                todo &= ~hit
+        if todo.any():
+            out[todo] = self.log_density(x[todo])
+        return out
 
     def __call__(self, coords, random):
         """emcee ``MHMove`` proposal: ``(proposed, ln q(old) - ln q(new))``."""
         n, d = coords.shape
-        heavy, _ = self.t(coords, random)
-        k = np.minimum(np.searchsorted(np.cumsum(self.p_bin), random.uniform(size=n) * self.p_bin.sum()),
-                       len(self.p_bin) - 1)
-        split = self.edges[k] + self.width * random.uniform(size=n)
-        rest = self.mu[k] + random.standard_normal((n, d - 1)) @ self.chol.T
-        proposed = np.insert(rest, self.index, split, axis=1)
-        use_heavy = random.uniform(size=n) < self.defensive
-        proposed[use_heavy] = heavy[use_heavy]
-        return proposed, self.log_density(coords) - self.log_density(proposed)
+        k = np.minimum(np.searchsorted(self._cdf, random.uniform(size=n)), len(self.p_bin) - 1)
+        proposed = np.empty((n, d))
+        proposed[:, self.index] = self.edges[k] + self.width * random.uniform(size=n)
+        proposed[:, self._rest] = self.mu[k] + random.standard_normal((n, d - 1)) @ self.chol.T
+        heavy = random.uniform(size=n) < self.defensive
+        if heavy.any():
+            m = int(heavy.sum())
+            g = random.standard_normal((m, d)) @ self.t.chol.T
+            proposed[heavy] = self.t.mean + g * np.sqrt(self.t.nu / random.chisquare(self.t.nu, m))[:, None]
+        log_old, log_new = self._log_density_memo(coords), self.log_density(proposed)
+        self._memo = ((proposed, log_new), (np.array(coords, dtype=float), log_old))
+        return proposed, log_old - log_new
 
 
 class FloorCoordinates:
