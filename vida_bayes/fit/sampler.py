@@ -331,7 +331,7 @@ class SplitSlabProposal:
     long flat arm, nor the other coordinates' shift along it.  Measured on the
     fit benchmark's white-force record (2026-12-18, 8 seeds): independence
     acceptance 0.38-0.71 against 0.28-0.41, τ(σ_noise) 6.5-12 steps against
-    14-38, bulk ESS per second (``fit_signal``) 401-551 against 261-363.
+    14-38, bulk ESS per second (``fit_signal``) 353-549 against 261-363 (4 seeds).
 
     Parameters
     ----------
@@ -428,7 +428,7 @@ class SplitSlabProposal:
             g = random.standard_normal((m, d)) @ self.t.chol.T
             proposed[heavy] = self.t.mean + g * np.sqrt(self.t.nu / random.chisquare(self.t.nu, m))[:, None]
         log_old, log_new = self._log_density_memo(coords), self.log_density(proposed)
-        self._memo = ((proposed, log_new), (np.array(coords, dtype=float), log_old))
+        self._memo = ((proposed.copy(), log_new), (np.array(coords, dtype=float), log_old))
         return proposed, log_old - log_new
 
 
