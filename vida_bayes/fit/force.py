@@ -333,9 +333,9 @@ def solve_covariance(c, r, tol: float = PCG_TOL, maxiter: int = PCG_MAX_ITER) ->
     whose preconditioner is not positive (``T`` not positive definite to
     rounding), are solved by Levinson recursion
     (:func:`scipy.linalg.solve_toeplitz`).  Cost: four FFTs per iteration
-    (lengths ``2N`` and ``N``) against Levinson's ``O(N²)``: measured per draw
-    of a fit, 1.7 ms against 5.1 ms at N = 1800, 13-27 ms against 530 ms at
-    N = 18000.
+    (lengths ``2N`` and ``N``) against Levinson's ``O(N²)``: the solve alone, per
+    draw of a fit, 1.7 ms against 5.1 ms at N = 1800, 13-27 ms against 530 ms
+    at N = 18000.
 
     Parameters
     ----------
