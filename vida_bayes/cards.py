@@ -7,6 +7,7 @@ See ``models/generic_oscillator.toml`` for the documented keys.
 """
 from __future__ import annotations
 
+import importlib
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,9 +27,17 @@ LIKELIHOODS = ("tapered_whittle", "debiased_whittle", "auto")
 #: the mode (:func:`vida_bayes.fit.likelihood.bin_correlation_weights`); implies the debiased likelihood.
 BIN_WEIGHTS = ("none", "correlation")
 #: ``sandwich``: the posterior draws get the Godambe spread of the Whittle estimator, by a linear map
-#: about their mean (:func:`vida_bayes.fit.likelihood.sandwich_draw_map`); ``godambe``: the same
-#: curvature inside the likelihood (:func:`vida_bayes.fit.likelihood.curvature_adjustment`; mixes worse)
-CURVATURES = ("none", "sandwich", "godambe")
+#: about their mean after sampling (:func:`vida_bayes.fit.sandwich.apply_sandwich`)
+CURVATURES = ("none", "sandwich")
+#: The sampled coordinates every card has, before the force spectrum's knots ``log_psd_0 ..`` and a
+#: phenomenon's own: ``ln omega0`` (rad/s), ``ln gamma`` (1/s), ``ln sigma_noise`` (signal units).
+BASE_NAMES = ("log_omega0", "log_gamma", "log_sigma_noise")
+#: ``[phenomenon] kind`` -> ``"module:Class"``: the phenomena are plug-ins of the layer above, found by name
+#: when a card names one (adding a phenomenon is its module plus a line here)
+PHENOMENA = {
+    "wind": "vida_bayes.phenomena.wind:WindPhenomenon",
+    "waves": "vida_bayes.phenomena.waves:WavePhenomenon",
+}
 _TOP_KEYS = {"card", "prior", "force_spectrum", "rest", "sampler", "simulate", "phenomenon", "likelihood"}
 _CARD_KEYS = {"name", "description", "signal", "signal_units"}
 _PRIOR_KEYS = {"omega0", "zeta", "gamma", "sigma_noise"}
@@ -136,8 +145,6 @@ def _sandwich_held(lik: dict, curvature: str, n_knots: int, phenomenon) -> tuple
         raise VidaInputError(f"likelihood.sandwich_conditional_on: a list of coordinate names, got {held!r}")
     if held and curvature != "sandwich":
         raise VidaInputError('likelihood.sandwich_conditional_on: needs curvature_adjustment = "sandwich"')
-    from .fit.model import BASE_NAMES
-
     names = [*BASE_NAMES, *(f"log_psd_{k}" for k in range(n_knots)),
              *(phenomenon.extra_names if phenomenon is not None else ())]
     unknown = [v for v in held if v not in names]
@@ -147,6 +154,15 @@ def _sandwich_held(lik: dict, curvature: str, n_knots: int, phenomenon) -> tuple
     if len(set(held)) == len(names):
         raise VidaInputError("likelihood.sandwich_conditional_on: holds every coordinate; the map would do nothing")
     return tuple(dict.fromkeys(held))
+
+
+def parse_phenomenon(table: dict):
+    """The phenomenon object of a card's ``[phenomenon]`` table (its class found in :data:`PHENOMENA`)."""
+    kind = table.get("kind") if isinstance(table, dict) else None
+    if kind not in PHENOMENA:
+        raise VidaInputError(f"phenomenon.kind: unknown kind {kind!r}; use one of {', '.join(PHENOMENA)}")
+    module, cls = PHENOMENA[kind].split(":")
+    return getattr(importlib.import_module(module), cls)(table)
 
 
 def _check_keys(table: dict, allowed: set, where: str) -> None:
@@ -286,11 +302,7 @@ def card_from_dict(raw: dict, path: Path | None = None) -> Card:
         raise VidaInputError(f"sampler.screen_draws: must be >= 0, got {settings['screen_draws']}")
     sampler = SamplerSettings(**settings)
     phen = raw.get("phenomenon")
-    phenomenon = None
-    if phen is not None:
-        from .phenomena import parse_phenomenon
-
-        phenomenon = parse_phenomenon(phen)
+    phenomenon = parse_phenomenon(phen) if phen is not None else None
     held = _sandwich_held(lik, curvature, n_knots, phenomenon)
     # the most parameters a fit with this card can sample (wind: kappa and x_rest with a reference wind)
     n_extra = max(len(phenomenon.extra_names), 2) if phenomenon is not None else 0

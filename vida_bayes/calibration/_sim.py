@@ -74,10 +74,9 @@ def _miscalibrated_model(factor: float):
 
     class _Miscalibrated(OscillatorModel):
         def log_likelihood(self, theta):
-            theta = np.atleast_2d(theta)
-            return self.kernel.loglike(
-                np.exp(theta[:, 0]), np.exp(theta[:, 1]), scale * np.exp(theta[:, 2]), theta[:, 3 : 3 + self.n_knots]
-            )
+            theta = np.array(np.atleast_2d(theta), dtype=float)
+            theta[:, 2] += math.log(scale)  # the likelihood reads scale x sigma_noise
+            return super().log_likelihood(theta)
 
     original = fit_run.OscillatorModel
     fit_run.OscillatorModel = _Miscalibrated
@@ -182,19 +181,18 @@ def run_simulation(card, index: int, seed: int, duration: float, fps: float, mis
         draws = _flatten(model.unpack(flat), model.n_knots, extra)
         truth = {k: float(v) for k, v in _flatten(model.unpack(theta_true), model.n_knots, extra).items()}
         rec.update(ranks_and_coverage(draws, truth, rank_rng))
-        if fit.sandwich_outside is not None:
+        sw = fit.sandwich
+        if sw is not None:
             # the same fit's draws before the sandwich map (the draws themselves where it was not
             # applied): what the card would give without it
-            before = fit.theta_unadjusted if fit.theta_unadjusted is not None else fit.theta
+            before = sw.theta_unadjusted if sw.applied else fit.theta
             raw = before[:, ::step].reshape(-1, theta.shape[-1])
             raw_draws = _flatten(model.unpack(raw), model.n_knots, extra)
             raw_rng = np.random.default_rng(np.random.SeedSequence([int(seed), int(index), UNADJUSTED_STREAM]))
             rec["unadjusted"] = ranks_and_coverage(raw_draws, truth, raw_rng)["parameters"]
-        if fit.curvature_ratios is not None:
-            rec["curvature_ratios"] = [float(r) for r in fit.curvature_ratios]
-        if fit.sandwich_outside is not None:
-            rec["sandwich"] = {"applied": fit.theta_unadjusted is not None, "mapped_outside_prior": fit.sandwich_outside,
-                               "draws_spread": [float(v) for v in fit.sandwich_spread]}
+            rec["curvature_ratios"] = [float(r) for r in sw.ratios]
+            rec["sandwich"] = {"applied": sw.applied, "mapped_outside_prior": sw.outside,
+                               "draws_spread": [float(v) for v in sw.spread]}
         rec["sampler"] = {
             "n_steps": int(run.n_steps),
             "tau_max": tau_max,

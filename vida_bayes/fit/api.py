@@ -105,7 +105,7 @@ def write_fit_folder(result: FitResult, out, signal=None, n_force_draws: int = 2
             summary["warnings"] += R.diagnostic_warnings(params) + R.prior_dominance_warnings(result, params)
             with atomic_path(stage / "posterior.nc") as tmp:
                 idata.to_netcdf(str(tmp))
-            phen = model.phenomenon
+            phen = model.card.phenomenon  # the bound one is model.phenomenon (NoPhenomenon for a plain card)
             n_draws = max(n_force_draws, 200 if phen is not None else 0)
             if n_draws > 0:
                 idx, theta, force = write_force_draws(result, stage / "force_draws.nc", n_draws, t, seed)

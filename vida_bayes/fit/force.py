@@ -115,7 +115,7 @@ def _spectra(model, theta, omega=None):
     else:
         omega = np.asarray(omega, dtype=float)
         log_g = p["log_psd_knots"] @ interpolation_matrix(model.knots_hz, omega / (2 * np.pi)).T
-        gain, gain_nyq = (None, None) if model.phenomenon is None else model.phenomenon.log_gain(model, theta, omega=omega)
+        gain, gain_nyq = model.log_gain(theta, omega=omega)
     if gain is not None:
         log_g, log_nyq = log_g + gain, log_nyq + gain_nyq
     g_u = np.exp(log_g)

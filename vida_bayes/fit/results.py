@@ -20,6 +20,8 @@ import numpy as np
 
 from .. import __version__
 from ..tracks_io import format_table
+from .sampler import FLOOR_WEIGHT
+from .sandwich import CURVATURE_MAX_RATIO, SANDWICH_MAX_SPREAD
 
 #: Bumped when the fit folder's layout changes; ``vida report`` checks it.
 FORMAT_VERSION = 1
@@ -101,7 +103,7 @@ def to_inference_data(result, t=None, extra_posterior=None, attrs=None):
         "vida_bayes_format_version": FORMAT_VERSION,
         "vida_bayes_version": __version__,
         "card": model.card.name,
-        "likelihood": getattr(model, "likelihood_kind", "tapered_whittle"),
+        "likelihood": model.likelihood.name,
         "seed": int(result.seed),
         "dt": float(model.dt),
     }
@@ -205,7 +207,7 @@ def sampler_summary(result) -> dict:
         "walkers_excluded": [int(i) for i in result.walkers_excluded],
         "walkers_reseeded_in_warmup": int(run.n_reset),
         "moves": _moves_text(run),
-        "likelihood": getattr(result.model, "likelihood_kind", "tapered_whittle"),
+        "likelihood": result.model.likelihood.name,
         "independence_acceptance": float(getattr(run, "independence_acceptance", 0.0)),
         "bin_weights": _bin_weights_summary(result),
         "curvature_adjustment": _curvature_summary(result),
@@ -219,39 +221,31 @@ def sampler_summary(result) -> dict:
 
 def _bin_weights_summary(result):
     """The weights' total against the number of bins (the record's effective bins), or ``None``."""
-    w = getattr(result, "bin_weights", None)
+    w = result.model.likelihood.weights
     if w is None:
         return None
     return {"effective_bins": float(np.sum(w)), "n_bins": int(len(w)), "min": float(np.min(w))}
 
 
 def _curvature_summary(result):
-    """The Godambe adjustment's information ratios (1: the Whittle curvature was right), or ``None``."""
-    from .likelihood import CURVATURE_MAX_RATIO, SANDWICH_MAX_SPREAD
-
-    r = getattr(result, "curvature_ratios", None)
-    if r is None:
+    """The sandwich map's information ratios (1: the Whittle curvature was right) and diagnostics, or ``None``."""
+    sw = result.sandwich
+    if sw is None:
         return None
-    r = np.asarray(r, dtype=float)
-    kind = result.model.card.curvature_adjustment
+    r = np.asarray(sw.ratios, dtype=float)
     # the sandwich map only narrows: a ratio below 1 is applied as 1
-    low = 1.0 if kind == "sandwich" else 1 / CURVATURE_MAX_RATIO
-    out = {"kind": kind, "informed_directions": int(r.size), "ratio_min": float(r.min()) if r.size else 1.0,
-           "ratio_max": float(r.max()) if r.size else 1.0,
-           "clipped": int(np.sum((r < low) | (r > CURVATURE_MAX_RATIO)))}
-    if kind == "sandwich":
-        spread = result.sandwich_spread
-        out.update(applied=result.theta_unadjusted is not None, mapped_outside_prior=result.sandwich_outside,
-                   conditional_on=list(result.model.card.sandwich_conditional_on),
-                   draws_spread_max=float(np.max(spread)) if spread is not None and len(spread) else None,
-                   # directions the map left alone: the draws there are wider than the mode's Gaussian
-                   wide_directions_left_alone=int(np.sum(spread > SANDWICH_MAX_SPREAD)) if spread is not None else 0)
-    return out
+    spread = sw.spread
+    return {"kind": "sandwich", "informed_directions": int(r.size), "ratio_min": float(r.min()) if r.size else 1.0,
+            "ratio_max": float(r.max()) if r.size else 1.0,
+            "clipped": int(np.sum((r < 1.0) | (r > CURVATURE_MAX_RATIO))),
+            "applied": sw.applied, "mapped_outside_prior": sw.outside,
+            "conditional_on": list(result.model.card.sandwich_conditional_on),
+            "draws_spread_max": float(np.max(spread)) if spread is not None and len(spread) else None,
+            # directions the map left alone: the draws there are wider than the mode's Gaussian
+            "wide_directions_left_alone": int(np.sum(spread > SANDWICH_MAX_SPREAD)) if spread is not None else 0}
 
 
 def _moves_text(run) -> str:
-    from .sampler import FLOOR_WEIGHT
-
     floor = bool(getattr(run, "floor_coordinates", False))
     share = 1.0 - FLOOR_WEIGHT if floor else 1.0
     w = float(getattr(run, "independence_weight", 0.0))

@@ -1,4 +1,4 @@
-"""Running a fit on an array: the paper's estimator, the mode, emcee, the draws.
+"""Running a fit on an array: the paper's estimator, the mode, emcee, the draws, as named steps.
 
 This layer takes numbers and returns numbers (:class:`FitResult`); reading
 the tracks file and writing the fit folder live in :mod:`vida_bayes.fit.api`
@@ -6,6 +6,7 @@ and :mod:`vida_bayes.fit.results`.
 """
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass, field
 
@@ -14,9 +15,14 @@ from threadpoolctl import threadpool_limits
 
 from .._errors import VidaInputError
 from ..cards import Card
+from .likelihood import TaperedWhittle, correlation_at, make_likelihood
+from .likelihood.factory import debiased_kind
 from .model import OscillatorModel
 from .paper import PaperEstimate, paper_estimate
-from .sampler import SamplerRun, find_map, find_stuck_walkers, initial_ball, laplace_covariance, run_emcee
+from .phenomenon import NoPhenomenon
+from .sampler import SamplerRun, find_stuck_walkers, initial_ball, laplace_covariance, sample, warm_up
+from .sandwich import SandwichResult, apply_sandwich
+from .starts import Mode, find_mode
 
 #: Minimum number of natural periods of the prior's lowest frequency in a record.
 MIN_CYCLES = 8.0
@@ -60,6 +66,7 @@ class FitResult:
     Attributes
     ----------
     model : OscillatorModel
+        The model the draws are from (its likelihood is the one sampled).
     paper : PaperEstimate
     run : SamplerRun or None
         ``None`` for ``method = "paper"``.
@@ -69,6 +76,7 @@ class FitResult:
     walkers_used, walkers_excluded : ndarray of int
     x_rest, force_mean : ndarray, shape (chains, draws)
     lp : ndarray, shape (chains, draws)
+        Log posterior of the sampled draws (before any sandwich map).
     map_theta : ndarray
     warnings : list of str
     """
@@ -87,17 +95,8 @@ class FitResult:
     map_theta: np.ndarray | None = None
     map_log_prob: float | None = None
     n_starts: int = 0
-    #: the Whittle terms' weights (``[likelihood] bin_weights = "correlation"``), one per bin, else ``None``
-    bin_weights: np.ndarray | None = None
-    #: information ratios of the Godambe curvature adjustment, one per informed direction, else ``None``
-    curvature_ratios: np.ndarray | None = None
-    #: the draws before the sandwich map (``curvature_adjustment = "sandwich"``), shaped as ``theta``, else
-    #: ``None`` (also when the map was not applied: see :data:`SANDWICH_MAX_OUTSIDE`)
-    theta_unadjusted: np.ndarray | None = None
-    #: the draws' variance along each direction the sandwich acts on, over the mode's (1: its Gaussian), else ``None``
-    sandwich_spread: np.ndarray | None = None
-    #: the fraction of the sandwich-mapped draws outside the prior's support (see :data:`SANDWICH_MAX_OUTSIDE`), else ``None``
-    sandwich_outside: float | None = None
+    #: what the sandwich map did (``[likelihood] curvature_adjustment = "sandwich"``), else ``None``
+    sandwich: SandwichResult | None = None
     elapsed_s: float = 0.0
     rest: RestSpec = field(default_factory=RestSpec)
     warnings: list = field(default_factory=list)
@@ -138,133 +137,6 @@ def check_record(card: Card, n: int, dt: float) -> None:
         )
 
 
-def _peaks(values, k):
-    """Indices of the ``k`` highest local maxima of ``values`` (3-bin smoothed)."""
-    sm = np.convolve(values, np.ones(3) / 3, mode="same")
-    idx = [i for i in range(1, len(sm) - 1) if sm[i] >= sm[i - 1] and sm[i] >= sm[i + 1]]
-    return sorted(idx, key=lambda i: -sm[i])[:k]
-
-
-def whitened_log_power(omega, power, cells: int = 60, half_width: int = 3):
-    """``ln`` periodogram minus its smooth trend in log-frequency (a red background removed).
-
-    On a red force spectrum the highest bins of the raw periodogram sit at the
-    low-frequency end (DESIGN.md: it fools the paper's peak picking); the
-    resonance stands out once the trend is taken away.
-    """
-    lp = np.log(power + 1e-300)
-    lf = np.log(omega)
-    edges = np.linspace(lf[0], lf[-1] + 1e-12, cells + 1)
-    cell = np.clip(np.searchsorted(edges, lf, side="right") - 1, 0, cells - 1)
-    med = np.array([np.median(lp[cell == c]) if np.any(cell == c) else np.nan for c in range(cells)])
-    centres = 0.5 * (edges[1:] + edges[:-1])
-    ok = np.isfinite(med)
-    med = np.interp(centres, centres[ok], med[ok])
-    kernel = np.ones(2 * half_width + 1) / (2 * half_width + 1)
-    trend = np.convolve(np.pad(med, half_width, mode="edge"), kernel, mode="valid")
-    return lp - np.interp(lf, centres, trend)
-
-
-def _starts(model: OscillatorModel, paper: PaperEstimate, n_starts: int, rng: np.random.Generator):
-    """Starting points: the paper's estimate, the peaks of the whitened and of the raw
-    periodogram, each with two damping guesses; every candidate frequency gets a start
-    before any gets a second one."""
-    omegas = [paper.omega0]
-    omegas += [float(paper.omega[i]) for i in _peaks(whitened_log_power(paper.omega, paper.power), 3)]
-    omegas += [float(paper.omega[i]) for i in _peaks(paper.power, 2)]
-    d_omega = 2 * np.pi / (model.n * model.dt)
-    cands = [(w, max(paper.gamma, d_omega)) for w in omegas] + [(w, 0.1 * w) for w in omegas]
-    seen, starts = set(), []
-    for w, g in cands:
-        key = (round(np.log(w), 2), round(np.log(g), 1))
-        if key in seen:
-            continue
-        seen.add(key)
-        w_c, g_c, s_c = model.clip_to_prior(w, g, max(paper.sigma_noise, 1e-12))
-        knots = model.knots_from_data(w_c, g_c, s_c)
-        starts.append(model.pack(w_c, g_c, s_c, knots))
-        if len(starts) >= n_starts:
-            break
-    return starts
-
-
-#: Screened prior draws kept as optimiser starts (distinct in ``ln omega0`` by :data:`SCREEN_SEPARATION`).
-SCREEN_KEEP = 6
-SCREEN_SEPARATION = 0.1
-#: Iterations of the first, ``(omega0, gamma)``-fixed stage of a staged start, and how many starts go on.
-STAGE_ITER = 60
-STAGE_KEEP = 8
-
-
-def screened_starts(model: OscillatorModel, paper: PaperEstimate, n_draws: int, rng: np.random.Generator, keep: int = SCREEN_KEEP):
-    """The best of ``n_draws`` prior draws, each rescaled to the data's variance, as optimiser starts.
-
-    A boat's posterior has modes in which the resonance and the wave peak trade
-    places; the periodogram's peaks alone miss a resonance the hull barely
-    drives (measured on ``sailboat_pitch`` prior draws: the optimiser ended 68–890
-    nats below the truth in 3 of 10 simulations).  Each draw gets the data's
-    noise level and knots at zero, and its force scale (the phenomenon's
-    :meth:`scale_coordinate`, else the knots) set so that the expected
-    periodogram sums to the observed one; draws are ranked by log posterior
-    and kept when their ``ln omega0`` differ by at least :data:`SCREEN_SEPARATION`.
-    """
-    theta = model.sample_prior(rng, n_draws)
-    theta[:, 3 : 3 + model.n_knots] = 0.0 if model.phenomenon is not None else model.card.level_prior.a
-    _, _, s_c = model.clip_to_prior(paper.omega0, paper.gamma, max(paper.sigma_noise, 1e-12))
-    theta[:, 2] = np.log(s_c)
-    lam, force_part = model.expected_power(theta)
-    noise = (lam - force_part).sum(axis=1)
-    total = float(model.power.sum())
-    with np.errstate(divide="ignore", invalid="ignore"):
-        log_c = np.log(np.maximum(total - noise, 0.05 * total) / force_part.sum(axis=1))
-    log_c = np.where(np.isfinite(log_c), log_c, 0.0)
-    scale = model.phenomenon.scale_coordinate(model) if model.phenomenon is not None else None
-    if scale is None:
-        theta[:, 3 : 3 + model.n_knots] += log_c[:, None]
-    else:
-        theta[:, scale[0]] += log_c / scale[1]
-    lp = model(theta)
-    picked = []
-    for j in np.argsort(-lp):
-        if not np.isfinite(lp[j]) or len(picked) >= keep:
-            break
-        if all(abs(theta[j, 0] - theta[k, 0]) >= SCREEN_SEPARATION for k in picked):
-            picked.append(j)
-    return [theta[j] for j in picked]
-
-
-#: the sandwich map is not applied where more than this fraction of the mapped draws would leave the
-#: prior's support: a linear map about the mean cannot represent such a posterior (below it, those
-#: draws are left unmapped)
-SANDWICH_MAX_OUTSIDE = 0.01
-
-
-def staged_map(model: OscillatorModel, starts):
-    """:func:`find_map` after a first stage that holds ``(omega0, gamma)`` at each start's values.
-
-    Started at a candidate resonance with the spectrum's and hull's parameters
-    at their prior medians, a free optimiser drifts to the nearest mode that
-    explains the periodogram's biggest features, often with the resonance
-    moved onto the wave peak; fitting the rest first keeps each candidate
-    resonance in the race.  The :data:`STAGE_KEEP` best after the stage are
-    optimised freely.
-    """
-    held = model.phenomenon.staged_hold(model) if model.phenomenon is not None else []
-    first = []
-    for x0 in starts:
-        bounds = [(None, None)] * model.ndim
-        for col in [0, 1, *held]:
-            bounds[col] = (x0[col], x0[col])
-        try:
-            x1, lp1, _ = find_map(model, [x0], bounds=bounds, maxiter=STAGE_ITER)
-        except RuntimeError:  # no finite start
-            continue
-        first.append((lp1, x1))
-    first.sort(key=lambda r: -r[0])
-    best, best_lp, results = find_map(model, [x for _, x in first[:STAGE_KEEP]])
-    return best, best_lp, results + [(lp, x) for lp, x in first[STAGE_KEEP:]]
-
-
 def fit_signal(
     y,
     dt: float,
@@ -276,6 +148,13 @@ def fit_signal(
     options: dict | None = None,
 ) -> FitResult:
     """Fit one evenly sampled signal.
+
+    The steps, each a function of its own: :func:`check_record`, the paper's
+    estimate, :func:`build_model`, :func:`~vida_bayes.fit.starts.find_mode`,
+    :func:`refine_likelihood`, :func:`~vida_bayes.fit.sampler.warm_up`,
+    :func:`~vida_bayes.fit.sampler.sample`, :func:`posterior_draws`,
+    :func:`~vida_bayes.fit.sandwich.apply_sandwich` (where the card asks) and
+    :func:`rest_and_mean_force`.
 
     Parameters
     ----------
@@ -297,117 +176,110 @@ def fit_signal(
     """
     t_start = time.perf_counter()
     y = np.asarray(y, dtype=float)
-    n = len(y)
-    check_record(card, n, dt)
+    check_record(card, len(y), dt)
     rest = rest or RestSpec.from_card(card)
-    phenomenon = None
-    if card.phenomenon is not None:
-        import copy
-
-        phenomenon = copy.copy(card.phenomenon).bind(y, dt, rest, options or {})
-    elif options and options.get("reference_wind") is not None:
-        raise VidaInputError(f"--reference-wind needs a wind card; '{card.name}' has no wind phenomenon")
-    model = OscillatorModel(y, dt, card, phenomenon=phenomenon)
-    paper = paper_estimate(y, dt)
-    result = FitResult(model=model, paper=paper, method=method, seed=seed, rest=rest)
-    if method == "paper":
-        result.elapsed_s = time.perf_counter() - t_start
-        return result
-    if method != "bayes":
+    model = build_model(y, dt, card, rest, options)
+    result = FitResult(model=model, paper=paper_estimate(y, dt), method=method, seed=seed, rest=rest)
+    if method not in ("bayes", "paper"):
         raise VidaInputError(f"--method must be 'bayes' or 'paper', got {method!r}")
+    if method == "bayes":
+        _bayes(result, card, seed, progress)
+    result.elapsed_s = time.perf_counter() - t_start
+    return result
 
+
+def _bayes(result: FitResult, card: Card, seed: int, progress: bool) -> None:
+    """The Bayesian steps of :func:`fit_signal`, filling ``result``."""
     rng = np.random.default_rng(seed)
     settings = card.sampler
     # the arrays are (walkers, bins) and (11, 11): BLAS threads only contend for the cores
     with threadpool_limits(limits=1, user_api="blas"):
-        starts = _starts(model, paper, settings.n_starts, rng)
-        if settings.screen_draws > 0:
-            starts += screened_starts(model, paper, settings.screen_draws, rng)
-            best, best_lp, all_results = staged_map(model, starts)
-        else:
-            best, best_lp, all_results = find_map(model, starts)
-        if card.likelihood == "auto" and np.exp(best[1]) * n * dt / 2 < AUTO_DEBIAS_DECAYS:
-            # a resonance narrow for the record: the taper's window blurs it, which the plain
-            # Whittle likelihood reads as extra damping; the debiased one models the blur
-            model.use_debiased()
-            best, best_lp, more = find_map(model, [r[1] for r in all_results[:3]])
-            all_results = all_results + more
-        if card.bin_weights == "correlation":
-            # bins whose periodogram values move together (a steep spectrum's leakage) count once
-            # as a block: weights from the bins' correlation at the mode, then the mode again
-            result.bin_weights = model.use_bin_weights(best)
-            best, best_lp, more = find_map(model, [best] + [r[1] for r in all_results[:2]])
-            all_results = all_results + more
-        if card.curvature_adjustment == "godambe":
-            # the weights leave a peak's position too wide (its g_k changes sign inside a correlated
-            # block): the curvature of the estimator's spread, about the mode, then the mode again
-            result.curvature_ratios = model.use_curvature_adjustment(best)
-            best, best_lp, more = find_map(model, [best])
-            all_results = all_results + more
-        result.map_theta, result.map_log_prob, result.n_starts = best, best_lp, len(all_results)
-        cov = laplace_covariance(model, best)
-        p0 = initial_ball(model, best, cov, settings.n_walkers, rng)
-        run = run_emcee(model, p0, settings, seed=int(rng.integers(2**31)), progress=progress)
-    result.run = run
-    post_lp = run.log_prob[run.burn_in :]
-    stuck, info = find_stuck_walkers(post_lp, run.acceptance)
+        mode = find_mode(result.model, result.paper, settings, rng)
+        model, mode = refine_likelihood(result.model, mode, card)
+        p0 = initial_ball(model, mode.theta, laplace_covariance(model, mode.theta), settings.n_walkers, rng)
+        run = sample(warm_up(model, p0, settings, seed=int(rng.integers(2**31))), settings, progress=progress)
+    theta, lp, good, stuck, warnings = posterior_draws(model, run, settings)
+    if card.curvature_adjustment == "sandwich":
+        result.sandwich = apply_sandwich(model, mode.theta, theta, card.sandwich_conditional_on)
+        theta = result.sandwich.theta
+        warnings += [result.sandwich.warning] if result.sandwich.warning else []
+    result.model, result.run, result.warnings = model, run, result.warnings + warnings
+    result.map_theta, result.map_log_prob, result.n_starts = mode.theta, mode.log_prob, len(mode.results)
+    result.theta, result.lp, result.walkers_used, result.walkers_excluded = theta, lp, good, stuck
+    result.x_rest, result.force_mean = rest_and_mean_force(model, theta, result.rest, rng)
+
+
+def build_model(y, dt: float, card: Card, rest: RestSpec, options: dict | None = None) -> OscillatorModel:
+    """The model of ``y`` under ``card`` with its phenomenon bound to the record, the card's first likelihood."""
+    hooks = copy.copy(card.phenomenon) if card.phenomenon is not None else NoPhenomenon(card.name)
+    return OscillatorModel(y, dt, card, phenomenon=hooks.bind(y, dt, rest, options or {}))
+
+
+def resonance_decays(gamma, n: int, dt: float) -> float:
+    """How many amplitude decay times ``2 / gamma`` (``gamma`` in 1/s) a record of ``n`` samples at ``dt`` holds."""
+    return gamma * n * dt / 2
+
+
+def refine_likelihood(model: OscillatorModel, mode: Mode, card: Card):
+    """The card's likelihood once the mode is known, and the mode under it: ``(model, mode)``.
+
+    ``kind = "auto"``: where the resonance is narrow for the record (fewer than
+    :data:`AUTO_DEBIAS_DECAYS` decay times at the mode) the taper's window blurs
+    it, which the tapered likelihood reads as extra damping; the debiased one
+    models the blur.  ``bin_weights = "correlation"``: bins whose periodogram
+    values move together (a steep spectrum's leakage) count once as a block,
+    with weights from the bins' correlation at the mode.  Each change builds a
+    new model and finds the mode again from the best points so far.
+    """
+    if card.likelihood == "auto" and resonance_decays(np.exp(mode.theta[1]), model.n, model.dt) < AUTO_DEBIAS_DECAYS:
+        model = model.with_likelihood(make_likelihood(card.likelihood, model.record, narrow=True))
+        mode = mode.refit(model, [r[1] for r in mode.results[:3]])
+    if card.bin_weights == "correlation":
+        corr = correlation_at(debiased_kind(model.likelihood), mode.theta, model.log_gain)
+        model = model.with_likelihood(make_likelihood(card.likelihood, model.record, corr=corr))
+        mode = mode.refit(model, [mode.theta] + [r[1] for r in mode.results[:2]])
+    return model, mode
+
+
+def posterior_draws(model: OscillatorModel, run: SamplerRun, settings):
+    """``(theta, lp, good, stuck, warnings)``: the good walkers' draws after burn-in and thinning, as
+    (chains, draws, D) and (chains, draws), which walkers were kept and left out, and the run's warnings."""
+    stuck, info = find_stuck_walkers(run.log_prob[run.burn_in :], run.acceptance)
     good = np.setdiff1d(np.arange(settings.n_walkers), stuck)
+    warnings = []
     if len(stuck):
-        result.warnings.append(
+        warnings.append(
             f"{len(stuck)} of {settings.n_walkers} walkers did not mix (mean log-probability more than "
             f"{info['gap']:.1f} nats below the others, or hardly moving) and were left out: {stuck.tolist()}"
         )
     if len(good) < settings.n_walkers // 2:
-        result.warnings.append("most walkers were stuck: the posterior is probably multimodal; treat the result with care")
+        warnings.append("most walkers were stuck: the posterior is probably multimodal; treat the result with care")
     if run.cap_hit:
-        tmax = float(np.nanmax(run.tau))
-        result.warnings.append(
+        warnings.append(
             f"sampler stopped at the cap of {run.n_steps} steps before the chain was {settings.tau_multiple:g} "
-            f"autocorrelation times long (tau = {tmax:.0f} steps); raise sampler.max_steps for a reliable posterior"
+            f"autocorrelation times long (tau = {float(np.nanmax(run.tau)):.0f} steps); raise sampler.max_steps for a "
+            "reliable posterior"
         )
-    decays = float(np.median(np.exp(run.chain[run.burn_in :, :, 1]))) * n * dt / 2
-    if decays < AUTO_DEBIAS_DECAYS and model.likelihood_kind == "tapered_whittle":
-        result.warnings.append(
+    decays = resonance_decays(float(np.median(np.exp(run.chain[run.burn_in :, :, 1]))), model.n, model.dt)
+    if decays < AUTO_DEBIAS_DECAYS and isinstance(model.likelihood, TaperedWhittle):
+        warnings.append(
             f"the record holds only {decays:.1f} amplitude decay times 2/gamma (fewer than {AUTO_DEBIAS_DECAYS:g}): the "
             "taper's window blurs so narrow a resonance, which the tapered Whittle likelihood reads as damping; "
             "use [likelihood] kind = \"auto\" or \"debiased_whittle\" in the card"
         )
     sl = slice(run.burn_in, None, run.thin)
-    theta = np.swapaxes(run.chain[sl][:, good], 0, 1)  # (chains, draws, D)
+    theta = np.swapaxes(run.chain[sl][:, good], 0, 1)
     lp = np.swapaxes(run.log_prob[sl][:, good], 0, 1)
-    if card.curvature_adjustment == "sandwich":
-        # the open-faced sandwich: the draws' spread becomes the Whittle estimator's (lp stays the
-        # unadjusted posterior's); the precision's increase at the mode, whitened by the draws themselves
-        flat = theta.reshape(-1, theta.shape[-1])
-        center = flat.mean(axis=0)
-        draws_cov = np.cov(flat.T)
-        with threadpool_limits(limits=1, user_api="blas"):
-            sandwich, result.curvature_ratios = model.sandwich_map(best, draws_cov=draws_cov)
-            # how far the draws are from the mode's Gaussian where the map may act (it skips the wide directions)
-            result.sandwich_spread = model.sandwich_spread(best, draws_cov)
-        mapped = center + (theta - center) @ sandwich.T
-        out_of_support = ~np.isfinite(model.log_prior(mapped.reshape(flat.shape))).reshape(theta.shape[:2])
-        result.sandwich_outside = outside = float(np.mean(out_of_support))
-        # a draw the map would take out of the prior's support stays where it was
-        mapped[out_of_support] = theta[out_of_support]
-        if outside > SANDWICH_MAX_OUTSIDE:
-            result.warnings.append(
-                f"the curvature adjustment was not applied: mapped, {outside:.1%} of the draws would leave the prior's "
-                "support (a posterior far from the Gaussian about its mode that the adjustment corrects); the draws are "
-                "the weighted likelihood's, which may be too wide"
-            )
-        else:
-            result.theta_unadjusted = theta
-            theta = mapped
-    result.theta, result.lp = theta, lp
-    result.walkers_used, result.walkers_excluded = good, stuck
+    return theta, lp, good, stuck, warnings
+
+
+def rest_and_mean_force(model: OscillatorModel, theta, rest: RestSpec, rng: np.random.Generator):
+    """``(x_rest, force_mean)`` per draw, each (chains, draws): the sampled rest position, else draws of
+    ``rest``'s rule; the mean force ``omega0² (mean(y) - x_rest)`` (signal/s²)."""
     n_chain, n_draw = theta.shape[:2]
     if "x_rest" in model.names:
         x_rest = theta[..., model.names.index("x_rest")]
     else:
-        x_rest = rest.draw(float(np.mean(y)), rng, n_chain * n_draw).reshape(n_chain, n_draw)
+        x_rest = rest.draw(float(np.mean(model.y)), rng, n_chain * n_draw).reshape(n_chain, n_draw)
     omega0 = np.exp(theta[..., 0])
-    result.x_rest = x_rest
-    result.force_mean = omega0**2 * (np.mean(y) - x_rest)
-    result.elapsed_s = time.perf_counter() - t_start
-    return result
+    return x_rest, omega0**2 * (np.mean(model.y) - x_rest)

@@ -3,7 +3,7 @@
 * :func:`find_map` — several L-BFGS-B starts (the paper's estimates and
   perturbations of them), keeping the best: the Whittle surface has spurious
   optima at ``gamma -> 0`` (DESIGN.md) that a single start can fall into.
-* :func:`run_emcee` — an ``EnsembleSampler`` started in the Laplace ellipse
+* :func:`run_emcee` (:func:`warm_up`, then :func:`sample`) — an ``EnsembleSampler`` started in the Laplace ellipse
   around the mode.  An adaptive, discarded warm-up fits a
   :class:`StudentTProposal` to the ensemble (in floor coordinates also a
   :class:`SplitSlabProposal`, kept where it is accepted more); the main run mixes its
@@ -552,10 +552,6 @@ def independence_weight(acceptance: float) -> float:
     return 0.0
 
 
-#: Whether a warm-up in floor coordinates also fits a :class:`SplitSlabProposal` and keeps it where its
-#: expected acceptance is higher than the Student-t's.
-SPLIT_SLABS = True
-
 #: Longest warm-up, in stages of ``min(check_every, WARMUP_STAGE_STEPS)`` steps (it usually ends after two).
 MAX_WARMUP_STAGES = 8
 WARMUP_STAGE_STEPS = 250
@@ -573,17 +569,101 @@ def _moves(proposal=None, weight: float = 0.0, floor=None):
     return moves
 
 
+@dataclass
+class WarmUp:
+    """Where the discarded warm-up left the ensemble: the state and the independence proposal to use.
+
+    ``log_prob`` is the target the sampler works with (in :class:`FloorCoordinates` where the model has
+    them, ``coords``; ``floor`` is then their split move); ``state`` is an ``emcee.State`` in those coordinates.
+    """
+
+    log_prob: object
+    state: object
+    coords: FloorCoordinates | None
+    floor: object
+    proposal: object
+    weight: float
+    accept: float
+    n_reset: int
+    #: the Student-t fitted to the last stage's ensemble (the next stage compares its own with it)
+    proposal_fit: object = None
+
+
+def warm_up(log_prob, p0, settings, seed: int) -> WarmUp:
+    """The discarded warm-up of :func:`run_emcee`: stages until two agree on the posterior (see there).
+
+    Walkers that start in a poorly identified corner (e.g. a high-frequency force knot standing in for
+    tracking noise) can stay stranded; each stage re-seeds them from the others and fits the independence
+    proposal to the ensemble.
+    """
+    import emcee
+
+    n_walkers, ndim = p0.shape
+    # where the model has them, sample in coordinates that straighten the noise-floor ridge
+    coords = log_prob.floor_coordinates() if hasattr(log_prob, "floor_coordinates") else None
+    floor = None
+    if coords is not None:
+        log_prob = _InSamplingCoordinates(log_prob, coords)
+        p0 = coords.to_sampling(p0)
+        floor = coords.split_move(ndim)
+    state = emcee.State(p0, random_state=np.random.RandomState(seed % (2**32)).get_state())
+    warm = WarmUp(log_prob, state, coords, floor, None, 0.0, 0.0, 0)
+    stage_steps = min(settings.check_every, WARMUP_STAGE_STEPS)
+    with _InterruptsBetweenSteps() as interrupts:
+        for stage in range(MAX_WARMUP_STAGES):
+            previous, fitted, n_stuck = _warm_up_stage(warm, stage, stage_steps, seed, interrupts)
+            # the warm-up ends once the ensemble has settled: two stages that agree on the posterior's
+            # location and spread (a slowly spreading ensemble would fit too narrow a proposal)
+            if stage >= 1 and not n_stuck and previous.agrees_with(fitted):
+                break
+    return warm
+
+
+def _warm_up_stage(warm: WarmUp, stage: int, stage_steps: int, seed: int, interrupts):
+    """One warm-up stage, updating ``warm``; returns ``(previous fit, this fit, walkers re-seeded)``."""
+    import emcee
+
+    n_walkers, ndim = warm.state.coords.shape
+    sampler = emcee.EnsembleSampler(n_walkers, ndim, warm.log_prob, moves=_moves(warm.proposal, warm.weight, warm.floor),
+                                    vectorize=True)
+    state = _advance(sampler, warm.state, stage_steps, interrupts)
+    warm_chain = sampler.get_chain(discard=stage_steps // 2)
+    moved = np.any(np.diff(warm_chain, axis=0) != 0, axis=2).mean(axis=0)
+    stuck, _ = find_stuck_walkers(sampler.get_log_prob(discard=stage_steps // 2), moved)
+    good = np.setdiff1d(np.arange(n_walkers), stuck)
+    previous = warm.proposal_fit if stage else None
+    fitted = StudentTProposal.from_chain(warm_chain, good)
+    if len(stuck):
+        donors = np.random.RandomState(seed % (2**32) + 1 + stage).choice(good, size=len(stuck))
+        reseeded = state.coords.copy()
+        reseeded[stuck] = reseeded[donors] + 1e-6 * np.random.RandomState(seed % (2**32) + 2 + stage).standard_normal((len(stuck), ndim))
+        state = emcee.State(reseeded, random_state=state.random_state)
+        warm.n_reset += len(stuck)
+    rng_acc = np.random.RandomState(seed % (2**32) + 10 + stage)
+    proposal, accept = fitted, expected_acceptance(fitted, warm.log_prob, state.coords[good], None, rng_acc)
+    if warm.coords is not None:
+        # the slabs where they fit the posterior better (the split's arm); either is a valid fixed kernel
+        slabs = SplitSlabProposal.from_chain(warm_chain, warm.coords.sigma_index, good)
+        accept_slabs = expected_acceptance(slabs, warm.log_prob, state.coords[good], None, rng_acc)
+        if accept_slabs > accept:
+            proposal, accept = slabs, accept_slabs
+    warm.state, warm.proposal, warm.accept, warm.proposal_fit = state, proposal, accept, fitted
+    warm.weight = independence_weight(accept)
+    return previous, fitted, len(stuck)
+
+
 def run_emcee(
     log_prob, p0, settings, seed: int, progress: bool = True, label: str = "vida fit", rhat_target: float = 1.01
 ) -> SamplerRun:
     """Sample until the autocorrelation time is stable and the chain ≥ ``tau_multiple`` τ, or the cap.
 
-    A discarded warm-up in stages of ``min(check_every, WARMUP_STAGE_STEPS)``
-    steps (differential evolution first, then the mixture) re-seeds stranded
-    walkers and refits the :class:`StudentTProposal` to the ensemble until two
-    stages agree (at most :data:`MAX_WARMUP_STAGES`); the main run then mixes
-    its independence proposals (:func:`independence_weight` of their measured
-    acceptance) with ``DEMove`` and ``DESnookerMove``.
+    :func:`warm_up`, then :func:`sample`.  A discarded warm-up in stages of
+    ``min(check_every, WARMUP_STAGE_STEPS)`` steps (differential evolution
+    first, then the mixture) re-seeds stranded walkers and refits the
+    :class:`StudentTProposal` to the ensemble until two stages agree (at most
+    :data:`MAX_WARMUP_STAGES`); the main run then mixes its independence
+    proposals (:func:`independence_weight` of their measured acceptance) with
+    ``DEMove`` and ``DESnookerMove``.
 
     Parameters
     ----------
@@ -600,96 +680,69 @@ def run_emcee(
         of the first three coordinates (``omega0``, ``gamma``, ``sigma_noise``)
         to be at most this.
     """
+    return sample(warm_up(log_prob, p0, settings, seed), settings, progress, label, rhat_target)
+
+
+def sample(warm: WarmUp, settings, progress: bool = False, label: str = "vida fit", rhat_target: float = 1.01) -> SamplerRun:
+    """The main run from a :func:`warm_up`, in chunks of ``check_every`` steps until :func:`_converged` or the cap."""
     import emcee
 
-    n_walkers, ndim = p0.shape
-    # where the model has them, sample in coordinates that straighten the noise-floor ridge
-    coords = log_prob.floor_coordinates() if hasattr(log_prob, "floor_coordinates") else None
-    floor = None
-    if coords is not None:
-        log_prob = _InSamplingCoordinates(log_prob, coords)
-        p0 = coords.to_sampling(p0)
-        floor = coords.split_move(ndim)
-    to_theta = coords.from_sampling if coords is not None else np.asarray
-    state = emcee.State(p0, random_state=np.random.RandomState(seed % (2**32)).get_state())
+    n_walkers, ndim = warm.state.coords.shape
+    to_theta = warm.coords.from_sampling if warm.coords is not None else np.asarray
+    sampler = emcee.EnsembleSampler(n_walkers, ndim, warm.log_prob, moves=_moves(warm.proposal, warm.weight, warm.floor),
+                                    vectorize=True)
+    bar = _progress_bar(settings, label) if progress else None
+    history, tau_prev, converged, n, state = [], None, False, 0, warm.state
+    tau = np.full(ndim, np.nan)
     with _InterruptsBetweenSteps() as interrupts:
-        # warm-up, discarded: walkers that start in a poorly identified corner (e.g. a high-frequency
-        # force knot standing in for tracking noise) can stay stranded; re-seed them from the others
-        n_reset = 0
-        proposal, fitted, weight, accept = None, None, 0.0, 0.0
-        stage_steps = min(settings.check_every, WARMUP_STAGE_STEPS)
-        for stage in range(MAX_WARMUP_STAGES):
-            sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, moves=_moves(proposal, weight, floor), vectorize=True)
-            state = _advance(sampler, state, stage_steps, interrupts)
-            warm_chain = sampler.get_chain(discard=stage_steps // 2)
-            warm = sampler.get_log_prob(discard=stage_steps // 2)
-            moved = np.any(np.diff(warm_chain, axis=0) != 0, axis=2).mean(axis=0)
-            stuck, _ = find_stuck_walkers(warm, moved)
-            good = np.setdiff1d(np.arange(n_walkers), stuck)
-            previous, fitted = fitted, StudentTProposal.from_chain(warm_chain, good)
-            if len(stuck):
-                donors = np.random.RandomState(seed % (2**32) + 1 + stage).choice(good, size=len(stuck))
-                reseeded = state.coords.copy()
-                reseeded[stuck] = reseeded[donors] + 1e-6 * np.random.RandomState(seed % (2**32) + 2 + stage).standard_normal((len(stuck), ndim))
-                state = emcee.State(reseeded, random_state=state.random_state)
-                n_reset += len(stuck)
-            rng_acc = np.random.RandomState(seed % (2**32) + 10 + stage)
-            proposal, accept = fitted, expected_acceptance(fitted, log_prob, state.coords[good], None, rng_acc)
-            if coords is not None and SPLIT_SLABS:
-                # the slabs where they fit the posterior better (the split's arm); either is a valid fixed kernel
-                slabs = SplitSlabProposal.from_chain(warm_chain, coords.sigma_index, good)
-                accept_slabs = expected_acceptance(slabs, log_prob, state.coords[good], None, rng_acc)
-                if accept_slabs > accept:
-                    proposal, accept = slabs, accept_slabs
-            weight = independence_weight(accept)
-            # the warm-up ends once the ensemble has settled: two stages that agree on the posterior's
-            # location and spread (a slowly spreading ensemble would fit too narrow a proposal)
-            if stage >= 1 and not len(stuck) and previous.agrees_with(fitted):
-                break
-        sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, moves=_moves(proposal, weight, floor), vectorize=True)
-        bar = None
-        if progress:
-            from tqdm.auto import tqdm
-
-            bar = tqdm(total=settings.max_steps, desc=label, unit="step", file=sys.stderr, leave=False, dynamic_ncols=True)
-        history = []
-        tau_prev = None
-        converged = False
-        n = 0
-        tau = np.full(ndim, np.nan)
         try:
             while n < settings.max_steps:
                 chunk = min(settings.check_every, settings.max_steps - n)
                 state = _advance(sampler, state, chunk, interrupts)
                 n += chunk
-                if bar is not None:
-                    bar.update(chunk)
                 # estimate tau on the chain after its first quarter (start-up transient)
-                chain = to_theta(sampler.get_chain(discard=n // 4))
-                tau = _autocorr_time(chain)
+                tau = _autocorr_time(to_theta(sampler.get_chain(discard=n // 4)))
                 tmax = float(np.nanmax(tau)) if np.all(np.isfinite(tau)) else np.inf
                 history.append((n, tmax))
                 if bar is not None:
+                    bar.update(chunk)
                     bar.set_postfix(tau=f"{tmax:.0f}", need=f"{settings.tau_multiple * tmax:.0f}")
-                # stability of the largest tau, which sets the length (per-coordinate estimates of a
-                # short tau fluctuate by more than 5 % at any length)
-                stable = tau_prev is not None and abs(tmax - tau_prev) <= settings.tau_rtol * tmax
-                if n >= settings.min_steps and np.isfinite(tmax) and n >= settings.tau_multiple * tmax and stable:
-                    burn = int(min(max(3 * tmax, n // 10), n // 2))
-                    post = to_theta(sampler.get_chain(discard=burn))
-                    moved = np.any(np.diff(post, axis=0) != 0, axis=2).mean(axis=0)
-                    stuck, _ = find_stuck_walkers(sampler.get_log_prob(discard=burn), moved)
-                    keep = np.setdiff1d(np.arange(n_walkers), stuck)
-                    rhat = _max_rhat(post[:, keep, :3])
-                    if bar is not None:
-                        bar.set_postfix(tau=f"{tmax:.0f}", rhat=f"{rhat:.3f}")
-                    if rhat <= rhat_target:
-                        converged = True
-                        break
+                if _converged(sampler, to_theta, n, tmax, tau_prev, settings, rhat_target, bar):
+                    converged = True
+                    break
                 tau_prev = tmax
         finally:
             if bar is not None:
                 bar.close()
+    return _sampler_run(sampler, to_theta, warm, tau, n, converged, history)
+
+
+def _progress_bar(settings, label):
+    from tqdm.auto import tqdm  # only with progress shown
+
+    return tqdm(total=settings.max_steps, desc=label, unit="step", file=sys.stderr, leave=False, dynamic_ncols=True)
+
+
+def _converged(sampler, to_theta, n, tmax, tau_prev, settings, rhat_target, bar) -> bool:
+    """The stopping rule: long enough, ``tau`` stable and R-hat of the good walkers at most ``rhat_target``."""
+    # stability of the largest tau, which sets the length (per-coordinate estimates of a
+    # short tau fluctuate by more than 5 % at any length)
+    stable = tau_prev is not None and abs(tmax - tau_prev) <= settings.tau_rtol * tmax
+    if not (n >= settings.min_steps and np.isfinite(tmax) and n >= settings.tau_multiple * tmax and stable):
+        return False
+    burn = int(min(max(3 * tmax, n // 10), n // 2))
+    post = to_theta(sampler.get_chain(discard=burn))
+    moved = np.any(np.diff(post, axis=0) != 0, axis=2).mean(axis=0)
+    stuck, _ = find_stuck_walkers(sampler.get_log_prob(discard=burn), moved)
+    keep = np.setdiff1d(np.arange(post.shape[1]), stuck)
+    rhat = _max_rhat(post[:, keep, :3])
+    if bar is not None:
+        bar.set_postfix(tau=f"{tmax:.0f}", rhat=f"{rhat:.3f}")
+    return rhat <= rhat_target
+
+
+def _sampler_run(sampler, to_theta, warm: WarmUp, tau, n: int, converged: bool, history) -> SamplerRun:
+    """The :class:`SamplerRun` of a finished main run: burn-in and thinning from ``tau``."""
     chain = to_theta(sampler.get_chain())
     lp = sampler.get_log_prob()
     tmax = float(np.nanmax(tau)) if np.all(np.isfinite(tau)) else n / 10.0
@@ -697,23 +750,13 @@ def run_emcee(
     burn = int(min(max(3 * tmax, n // 10), n // 2))
     thin = max(1, int(tmin / 2))
     moved = np.any(chain[burn + 1 :] != chain[burn:-1], axis=2)
-    acceptance = moved.mean(axis=0) if moved.size else np.zeros(n_walkers)
+    acceptance = moved.mean(axis=0) if moved.size else np.zeros(chain.shape[1])
     return SamplerRun(
-        chain=chain,
-        log_prob=lp,
-        tau=tau,
-        burn_in=burn,
-        thin=thin,
-        n_steps=n,
-        converged=converged,
-        cap_hit=not converged,
-        acceptance=acceptance,
-        tau_history=history,
-        n_reset=n_reset,
-        independence_acceptance=accept,
-        independence_weight=weight,
-        independence_proposal="split slabs + Student-t" if isinstance(proposal, SplitSlabProposal) else "Student-t",
-        floor_coordinates=coords is not None,
+        chain=chain, log_prob=lp, tau=tau, burn_in=burn, thin=thin, n_steps=n, converged=converged,
+        cap_hit=not converged, acceptance=acceptance, tau_history=history, n_reset=warm.n_reset,
+        independence_acceptance=warm.accept, independence_weight=warm.weight,
+        independence_proposal="split slabs + Student-t" if isinstance(warm.proposal, SplitSlabProposal) else "Student-t",
+        floor_coordinates=warm.coords is not None,
     )
 
 

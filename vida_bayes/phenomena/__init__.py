@@ -11,21 +11,4 @@ forward from a known record.
 """
 from __future__ import annotations
 
-from .._errors import VidaInputError
-
-#: kind -> "module:Class"
-REGISTRY = {
-    "wind": "vida_bayes.phenomena.wind:WindPhenomenon",
-    "waves": "vida_bayes.phenomena.waves:WavePhenomenon",
-}
-
-
-def parse_phenomenon(table: dict):
-    """Build the phenomenon object from a card's ``[phenomenon]`` table."""
-    import importlib
-
-    kind = table.get("kind")
-    if kind not in REGISTRY:
-        raise VidaInputError(f"phenomenon.kind: unknown kind {kind!r}; use one of {', '.join(REGISTRY)}")
-    module, cls = REGISTRY[kind].split(":")
-    return getattr(importlib.import_module(module), cls)(table)
+from ..cards import PHENOMENA as REGISTRY, parse_phenomenon  # noqa: F401  (the card parses; the registry lives there)

@@ -4,16 +4,18 @@ from __future__ import annotations
 import numpy as np
 
 from .._errors import VidaInputError
+from ..fit.phenomenon import PhenomenonHooks
 from ..priors import Prior, parse_prior
 
 
-class Phenomenon:
-    """Base class: parsing, optional fit hooks, and the mapping of draws.
+class Phenomenon(PhenomenonHooks):
+    """Base class: parsing, the fit hooks, and the mapping of draws.
 
     Subclasses set ``kind``, ``PRIOR_KEYS`` (lognormal physical quantities with
     their units) and ``OTHER_KEYS``, and implement :meth:`derive` and
-    :meth:`simulate`.  The fit hooks default to "no extra parameters, no gain,
-    no extra likelihood term".
+    :meth:`simulate`; they override the fit hooks of
+    :class:`~vida_bayes.fit.phenomenon.PhenomenonHooks` they need (extra
+    parameters, a gain on the force spectrum, extra likelihood terms).
     """
 
     kind = "none"
@@ -46,46 +48,11 @@ class Phenomenon:
     def median(self, key: str) -> float:
         return float(self.priors[key].a)
 
-    # -- fit hooks -----------------------------------------------------------------
-    extra_names: tuple = ()
-
-    def bind(self, y, dt, rest, options: dict) -> "Phenomenon":
-        """A copy configured for one fit (signal mean, rest position, user options)."""
-        self.y_mean = float(np.mean(y))
-        self.rest = rest
-        self.options = dict(options or {})
-        return self
-
-    def default_extra(self, model):
-        return np.array([p.to_z(p.a) if p.dist != "normal" else p.a for p in self.extra_priors()])
-
-    def extra_priors(self) -> list:
-        return []
-
-    def log_prior(self, z):
-        out = np.zeros(z.shape[0])
-        for i, p in enumerate(self.extra_priors()):
-            out = out + p.logpdf(z[:, i])
-        return out
-
-    def sample_prior(self, rng, size):
-        pri = self.extra_priors()
-        return np.stack([p.sample(rng, size) for p in pri], axis=1) if pri else np.zeros((size, 0))
-
-    def log_gain(self, model, theta, omega=None):
-        return None, None
-
-    def staged_hold(self, model) -> list:
-        """Columns of ``theta`` held, with ``omega0`` and ``gamma``, in the first stage of a staged start."""
-        return []
-
-    def scale_coordinate(self, model):
-        """``(index, power)``: the force PSD is proportional to ``exp(power * theta[index])``, or ``None``
-        when the knots set the scale (used to match a start's variance to the data's)."""
-        return None
-
-    def extra_loglike(self, model, theta):
-        return np.zeros(np.atleast_2d(theta).shape[0])
+    # -- fit hooks (the defaults are :class:`~vida_bayes.fit.phenomenon.PhenomenonHooks`') ------------------
+    @property
+    def knots_are_correction(self) -> bool:
+        """With a parametric force spectrum the knots are a correction factor on it (start at 0)."""
+        return getattr(self, "spectrum", "free") != "free"
 
     # -- outputs ---------------------------------------------------------------------
     def derive(self, result, idx, theta, force, t, rng):

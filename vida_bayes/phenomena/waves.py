@@ -38,6 +38,10 @@ from __future__ import annotations
 import numpy as np
 
 from .._errors import VidaInputError
+from ..fit.force import latent_draws
+from ..fit.spectrum import interpolation_matrix
+from ..oscillator import transfer_function
+from ..priors import parse_prior
 from .base import Phenomenon
 
 G = 9.81
@@ -286,7 +290,6 @@ class WavePhenomenon(Phenomenon):
         names = ["log_hull_along", "log_draft"]
         self.spectrum_priors = []
         if self.spectrum == "jonswap":
-            from ..priors import parse_prior
 
             for key in ("hs", "tp"):
                 if key not in self.table:
@@ -361,10 +364,6 @@ class WavePhenomenon(Phenomenon):
         return gain, np.full(gain.shape[0], -np.inf)
 
     def derive(self, result, idx, theta, force, t, rng):
-        from ..fit.force import latent_draws
-        from ..fit.spectrum import interpolation_matrix
-        from ..oscillator import transfer_function
-
         model = result.model
         tr = self.transfer(model, theta)
 

@@ -99,7 +99,9 @@ from math import gamma as _gamma_fn
 import numpy as np
 
 from .._errors import VidaInputError
-from ..oscillator import C_SHAPE
+from ..fit.spectrum import interpolation_matrix
+from ..fit.starts import whitened_log_power
+from ..oscillator import C_SHAPE, transfer_power
 from ..priors import Prior, parse_prior
 from .base import Phenomenon
 
@@ -478,8 +480,6 @@ class WindPhenomenon(Phenomenon):
         return self._start.copy()
 
     def _data_start(self, model):
-        from ..fit.run import whitened_log_power
-        from ..oscillator import transfer_power
 
         def inside(prior, z):
             lo, hi = prior.bounds()
@@ -546,7 +546,6 @@ class WindPhenomenon(Phenomenon):
             return data, coords, scalars, units
         # von Kármán: the process parameters are sampled (summarised from the whole chain, not overwritten
         # here); the record's own statistics get their own names
-        from ..fit.spectrum import interpolation_matrix
 
         _, vbar, ip, ls = self.wind_parameters(model, theta)
         correction = np.exp(theta[:, 3 : 3 + model.n_knots] @ interpolation_matrix(model.knots_hz, freq[1:]).T)

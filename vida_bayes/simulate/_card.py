@@ -125,10 +125,10 @@ def truth_from_prior(card: Card, duration: float, fps: float, rng: np.random.Gen
     theta = model.sample_prior(rng, 1)[0]
     p = model.unpack(theta)
     x_rest = 0.0
-    if card.rest_kind != "data_mean" and model.phenomenon is None:
+    if card.rest_kind != "data_mean" and card.phenomenon is None:
         x_rest = float(card.rest_prior.sample(rng))
     force_mean = 0.0
-    if model.phenomenon is not None:
+    if card.phenomenon is not None:
         force_psd = _model_force_psd(model, theta)
         if "x_rest" in model.names:
             x_rest = float(theta[model.names.index("x_rest")])
