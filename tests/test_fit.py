@@ -6,6 +6,8 @@ from vida_bayes.fit.force import force_draws
 from vida_bayes.fit.paper import paper_estimate
 from vida_bayes.fit.run import fit_signal
 from vida_bayes.fit.sampler import find_stuck_walkers
+from vida_bayes.fit.sandwich import held_coordinates
+from vida_bayes.fit.starts import candidate_starts, screened_starts, staged_map
 from vida_bayes.simulate import red_psd, simulate_oscillator, white_psd
 
 FPS = 30.0
@@ -146,13 +148,13 @@ def test_sandwich_conditional_on_leaves_the_held_coordinate_s_draws_as_sampled(q
                                curvature_adjustment="sandwich", sandwich_conditional_on=("log_omega0",))
     r = simulate_oscillator(5.0, 0.4, red_psd(2000.0, 0.3, 5 / 3), 60, FPS, 0.05, rng=4)
     res = fit_signal(r.y, 1 / FPS, card, seed=3)
-    assert res.theta_unadjusted is not None
-    assert np.array_equal(res.theta[..., 0], res.theta_unadjusted[..., 0])
-    assert not np.array_equal(res.theta[..., 1:], res.theta_unadjusted[..., 1:])
+    assert res.sandwich.applied
+    assert np.array_equal(res.theta[..., 0], res.sandwich.theta_unadjusted[..., 0])
+    assert not np.array_equal(res.theta[..., 1:], res.sandwich.theta_unadjusted[..., 1:])
     assert _curvature_summary(res)["conditional_on"] == ["log_omega0"]
     joint = fit_signal(r.y, 1 / FPS, dataclasses.replace(card, sandwich_conditional_on=()), seed=3)
-    assert np.array_equal(joint.theta_unadjusted, res.theta_unadjusted)  # the same chain; only the map differs
-    assert not np.array_equal(joint.theta[..., 0], joint.theta_unadjusted[..., 0])
+    assert np.array_equal(joint.sandwich.theta_unadjusted, res.sandwich.theta_unadjusted)  # the same chain; only the map differs
+    assert not np.array_equal(joint.theta[..., 0], joint.sandwich.theta_unadjusted[..., 0])
 
 
 def test_a_held_coordinate_the_fit_does_not_sample_is_a_clear_error(quick_card):
@@ -166,8 +168,8 @@ def test_a_held_coordinate_the_fit_does_not_sample_is_a_clear_error(quick_card):
     r = simulate_oscillator(5.0, 0.4, white_psd(200.0), 60, FPS, 0.05, rng=4)
     model = OscillatorModel(r.y, 1 / FPS, card)
     with pytest.raises(VidaInputError, match="sandwich_conditional_on: this fit samples no coordinate 'x_rest'"):
-        model.sandwich_held
-    assert OscillatorModel(r.y, 1 / FPS, dataclasses.replace(card, sandwich_conditional_on=("log_gamma",))).sandwich_held == [1]
+        held_coordinates(model.names, card.sandwich_conditional_on)
+    assert held_coordinates(model.names, ("log_gamma",)) == [1]
 
 
 def test_cap_is_reported(quick_card):
@@ -201,10 +203,63 @@ def test_screened_staged_search_finds_a_boat_resonance_the_peaks_miss():
     paper = paper_estimate(y, 0.1)
     rng = np.random.default_rng(fit_seed)
     lp_true = model(theta_true[None])[0]
-    starts = fit_run._starts(model, paper, card.sampler.n_starts, rng)
+    starts = candidate_starts(model, paper, card.sampler.n_starts)
     _, lp_peaks, _ = find_map(model, starts)
     assert lp_peaks < lp_true - 100  # the hard case this search exists for
-    starts += fit_run.screened_starts(model, paper, card.sampler.screen_draws, rng)
-    best, lp_best, _ = fit_run.staged_map(model, starts)
+    starts += screened_starts(model, paper, card.sampler.screen_draws, rng)
+    best, lp_best, _ = staged_map(model, starts)
     assert lp_best >= lp_true - 2
     assert abs(best[0] - theta_true[0]) < 0.05  # ln omega0 within 5 %
+
+
+def test_each_step_of_the_fit_is_callable_alone_and_builds_new_models(quick_card):
+    """build_model -> find_mode -> refine_likelihood: ``auto`` on a record holding few decay times swaps
+    in the debiased kind by building a new model; the first one is left as it was."""
+    import dataclasses
+
+    from vida_bayes.fit.likelihood import CorrelationWeighted, DebiasedWhittle, TaperedWhittle
+    from vida_bayes.fit.paper import paper_estimate
+    from vida_bayes.fit.run import AUTO_DEBIAS_DECAYS, RestSpec, build_model, refine_likelihood, resonance_decays
+    from vida_bayes.fit.starts import find_mode
+
+    r = simulate_oscillator(5.0, 0.1, white_psd(200.0), 60, FPS, 0.05, rng=4)  # 3 decay times
+    card = dataclasses.replace(quick_card, likelihood="auto")
+    model = build_model(r.y, 1 / FPS, card, RestSpec())
+    assert isinstance(model.likelihood, TaperedWhittle) and model.phenomenon.kind == "none"
+    mode = find_mode(model, paper_estimate(r.y, 1 / FPS), card.sampler, np.random.default_rng(0))
+    assert resonance_decays(np.exp(mode.theta[1]), model.n, model.dt) < AUTO_DEBIAS_DECAYS
+    refined, mode2 = refine_likelihood(model, mode, card)
+    assert isinstance(refined.likelihood, DebiasedWhittle) and isinstance(model.likelihood, TaperedWhittle)
+    assert len(mode2.results) > len(mode.results) and refined(mode2.theta[None])[0] == pytest.approx(mode2.log_prob, abs=1e-6)
+    weighted, _ = refine_likelihood(model, mode, dataclasses.replace(card, bin_weights="correlation"))
+    assert isinstance(weighted.likelihood, CorrelationWeighted) and weighted.likelihood.name.startswith("debiased_whittle")
+    plain, same = refine_likelihood(model, mode, dataclasses.replace(card, likelihood="tapered_whittle"))
+    assert plain is model and same is mode
+
+
+def test_the_generic_card_goes_through_the_phenomenon_hooks(quick_card):
+    """NoPhenomenon: no extra coordinates, no gain, zero extra terms, the floor coordinates allowed; a
+    reference wind on a card without wind is a one-line input error."""
+    from vida_bayes._errors import VidaInputError
+    from vida_bayes.fit.phenomenon import NoPhenomenon
+    from vida_bayes.fit.run import RestSpec, build_model
+
+    r = simulate_oscillator(5.0, 0.4, white_psd(200.0), 60, FPS, 0.05, rng=4)
+    model = build_model(r.y, 1 / FPS, quick_card, RestSpec())
+    assert isinstance(model.phenomenon, NoPhenomenon) and model.ndim == 3 + model.n_knots
+    theta = model.sample_prior(np.random.default_rng(1), 5)
+    assert model.log_gain(theta) == (None, None)
+    assert np.array_equal(model.phenomenon.extra_loglike(model, theta), np.zeros(5))
+    assert model.floor_coordinates() is not None
+    with pytest.raises(VidaInputError, match="--reference-wind needs a wind card"):
+        build_model(r.y, 1 / FPS, quick_card, RestSpec(), {"reference_wind": (3.0, 0.5)})
+
+
+def test_the_godambe_curvature_option_is_gone():
+    from vida_bayes._errors import VidaInputError
+    from vida_bayes.cards import card_from_dict, load_card
+
+    raw = dict(load_card("generic_oscillator").raw)
+    raw["likelihood"] = dict(raw.get("likelihood", {}), curvature_adjustment="godambe")
+    with pytest.raises(VidaInputError, match="likelihood.curvature_adjustment: one of none, sandwich"):
+        card_from_dict(raw)

@@ -1,8 +1,20 @@
 """The Whittle likelihood against the time-domain simulator (not circular) and its own reference."""
+import dataclasses
+
 import numpy as np
 import pytest
 
-from vida_bayes.fit.likelihood import model_spectrum, tapered_power, whittle_loglike
+from vida_bayes.fit.likelihood import (
+    CorrelationWeighted,
+    DebiasedWhittle,
+    TaperedWhittle,
+    correlation_at,
+    make_likelihood,
+    model_spectrum,
+    taper,
+    tapered_power,
+    whittle_loglike,
+)
 from vida_bayes.fit.model import OscillatorModel
 from vida_bayes.fit.spectrum import interpolation_matrix, knot_frequencies
 from vida_bayes.oscillator import transfer_power
@@ -86,15 +98,129 @@ def test_periodogram_bins_are_exponential_and_uncorrelated():
     assert abs(corr) < 0.03
 
 
-def test_vectorised_kernel_equals_reference_and_scalar_loop(generic_card):
-    r = simulate_oscillator(5.0, 0.4, red_psd(2000.0, 0.3, 5 / 3), 60, FPS, 0.05, rng=3)
-    model = OscillatorModel(r.y, 1 / FPS, generic_card)
-    theta = model.sample_prior(np.random.default_rng(0), 64)
+# -- the dense, slow, obviously-correct references of each likelihood kind -------------------------------
+
+def _h2(w, omega0, gamma):
+    return 1.0 / ((omega0**2 - w**2) ** 2 + gamma**2 * w**2)
+
+
+def _tapered_reference(model, theta, gain=None, gain_nyq=None):
+    """Per walker and per bin: lambda = (|H|² G + aliases + 2 T sigma²) / (2 N T), the Whittle sum over bins."""
+    out = []
+    ws = 2 * np.pi / model.dt
+    for i, th in enumerate(np.atleast_2d(theta)):
+        omega0, gamma, sigma = np.exp(th[:3])
+        knots = th[3 : 3 + model.n_knots]
+        total = 0.0
+        for k, w in enumerate(model.omega):
+            log_g = model.B[k] @ knots + (0.0 if gain is None else gain[i, k])
+            log_nyq = knots[-1] + (0.0 if gain_nyq is None else gain_nyq[i])
+            s_x = _h2(w, omega0, gamma) * np.exp(log_g) + (_h2(w - ws, omega0, gamma) + _h2(w + ws, omega0, gamma)) * np.exp(log_nyq)
+            lam = (s_x + 2 * model.dt * sigma**2) / (2 * model.n * model.dt)
+            total -= np.log(lam) + model.power[k] / lam
+        out.append(total)
+    return np.array(out)
+
+
+def _debiased_reference(record, fine, theta):
+    """E|Z(nu)|² from the dense covariance: the autocovariance as the trapezoid sum of the one-sided
+    spectrum S (aliases included) on the fine grid ``fine`` (Hz, 0..Nyquist), c(tau) = int_0^fN S(f)
+    cos(2 pi f tau T) df, then g^H C g with g_t = (w_t e_t - W/N)/N (the mean removed, the taper)."""
+    n, dt = record.n, record.dt
+    ws = 2 * np.pi / dt
+    w_fine = 2 * np.pi * fine
+    B_fine = np.array([np.interp(np.log(fine), np.log(record.knots_hz), row) for row in np.eye(record.n_knots)]).T
+    t = np.arange(n)
+    wt = taper(n)
+    df = np.full(n + 1, 1.0 / (2 * n * dt))
+    df[[0, -1]] *= 0.5  # the trapezoid's end weights
+    grid = np.arange(n + 1) / (2 * n * dt)  # the exact grid (the spectrum is sampled at ``fine``, DC at half a step)
+    out = []
+    for th in np.atleast_2d(theta):
+        omega0, gamma, sigma = np.exp(th[:3])
+        knots = th[3 : 3 + record.n_knots]
+        s = (_h2(w_fine, omega0, gamma) * np.exp(B_fine @ knots)
+             + (_h2(w_fine - ws, omega0, gamma) + _h2(w_fine + ws, omega0, gamma)) * np.exp(knots[-1]))
+        lags = np.arange(n)
+        c = (np.cos(2 * np.pi * np.outer(lags, grid) * dt) * (s * df)).sum(axis=1)
+        C = c[np.abs(np.subtract.outer(lags, lags))] + sigma**2 * np.eye(n)
+        row = []
+        for nu in range(1, n // 2):
+            e = np.exp(-2j * np.pi * nu * t / n)
+            g = (wt * e - np.sum(wt * e) / n) / n
+            row.append(np.real(np.conj(g) @ C @ g))
+        out.append(row)
+    return np.array(out)
+
+
+def test_tapered_kind_equals_its_dense_reference_and_a_scalar_loop(generic_card):
+    r = simulate_oscillator(5.0, 0.4, red_psd(2000.0, 0.3, 5 / 3), 20, FPS, 0.05, rng=3)
+    model = OscillatorModel(r.y, 1 / FPS, dataclasses.replace(generic_card, likelihood="tapered_whittle"))
+    assert isinstance(model.likelihood, TaperedWhittle)
+    theta = model.sample_prior(np.random.default_rng(0), 16)
     fast = model.log_likelihood(theta)
-    ref = model.log_likelihood_reference(theta)
+    assert np.allclose(fast, _tapered_reference(model, theta), rtol=1e-10, atol=1e-6)
     loop = np.array([model.log_likelihood(th[None])[0] for th in theta])
-    assert np.allclose(fast, ref, rtol=1e-10, atol=1e-6)
     assert np.allclose(fast, loop, rtol=1e-12, atol=1e-8)
+    gain = np.random.default_rng(1).normal(0, 1, (16, len(model.omega)))
+    gain_nyq = np.random.default_rng(2).normal(0, 1, 16)
+    with_gain = model.likelihood.log_likelihood(theta, lambda th, omega=None: (gain, gain_nyq))
+    assert np.allclose(with_gain, _tapered_reference(model, theta, gain, gain_nyq), rtol=1e-10, atol=1e-6)
+
+
+@pytest.mark.parametrize("n", [64, 65])  # even N folds the second DCT, odd N does not
+def test_debiased_kind_equals_its_dense_reference(n, generic_card):
+    """Both paths (the fast one, and the plain one a quality factor of 1000 takes) against the dense
+    covariance, and the log-likelihood against the Whittle sum of that reference."""
+    r = simulate_oscillator(5.0, 0.4, red_psd(2000.0, 0.3, 5 / 3), n / 10.0, 10.0, 0.05, rng=3)
+    card = dataclasses.replace(generic_card, likelihood="debiased_whittle")
+    model = OscillatorModel(r.y[:n], 0.1, card)
+    lik = model.likelihood
+    assert isinstance(lik, DebiasedWhittle)
+    theta = model.sample_prior(np.random.default_rng(7), 4)
+    theta[1, :2] = np.log(5.0), np.log(5e-3)  # quality factor 1000: the plain path
+    ref = _debiased_reference(model.record, lik.freq_fine, theta)
+    lam = lik.expected(theta)
+    assert np.allclose(lam, ref, rtol=1e-9, atol=0)
+    assert np.allclose(model.log_likelihood(theta), whittle_loglike(model.power, ref), rtol=1e-9, atol=0)
+    lam2, force = model.expected_power(theta)
+    assert np.array_equal(lam2, lam) and np.allclose(lam - force, (np.exp(theta[:, 2]) ** 2 / n)[:, None])
+    bad = theta[:2].copy()
+    bad[:, 0] = np.nan
+    with np.errstate(all="ignore"):
+        assert np.all(lik.log_likelihood(bad) == -np.inf)
+
+
+def test_correlation_weighting_is_the_weighted_whittle_sum_on_either_kind(generic_card):
+    """The wrapper: - sum_k w_k (log lambda_k + I_k / lambda_k) with lambda the base kind's, weights
+    1 / (row sums of the bins' correlation), the base kind's expected periodogram unchanged."""
+    r = simulate_oscillator(5.0, 0.4, red_psd(2000.0, 0.3, 5 / 3), 20, FPS, 0.05, rng=3)
+    model = OscillatorModel(r.y, 1 / FPS, generic_card)
+    theta = model.pack(5.0, 0.4, 0.05, np.log(red_psd(2000.0, 0.3, 5 / 3)(model.knots_hz)))
+    corr = correlation_at(DebiasedWhittle(model.record), theta)
+    others = theta + 0.05 * np.random.default_rng(2).standard_normal((5, len(theta)))
+    for base in (TaperedWhittle(model.record), DebiasedWhittle(model.record)):
+        weighted = CorrelationWeighted(base, corr)
+        w = 1.0 / corr.sum(axis=1)
+        assert np.array_equal(weighted.weights, w) and weighted.weights.min() < 0.9
+        lam = base.expected(others)
+        expect = -np.sum(w * (np.log(lam) + model.power / lam), axis=1)
+        assert np.allclose(weighted.log_likelihood(others), expect, rtol=1e-12, atol=0)
+        assert np.array_equal(weighted.expected_parts(others)[0], lam)
+        assert weighted.name == base.name + ", bins weighted by their correlation"
+
+
+def test_the_factory_gives_each_card_choice_its_kind(generic_card):
+    r = simulate_oscillator(5.0, 0.4, white_psd(100.0), 20, FPS, 0.05, rng=3)
+    record = OscillatorModel(r.y, 1 / FPS, generic_card).record
+    assert type(make_likelihood("tapered_whittle", record)) is TaperedWhittle
+    assert type(make_likelihood("debiased_whittle", record)) is DebiasedWhittle
+    assert type(make_likelihood("auto", record)) is TaperedWhittle  # before a mode is known
+    assert type(make_likelihood("auto", record, narrow=True)) is DebiasedWhittle
+    assert type(make_likelihood("tapered_whittle", record, narrow=True)) is TaperedWhittle
+    corr = np.eye(len(record.omega))
+    weighted = make_likelihood("tapered_whittle", record, corr=corr)  # bin weights imply the debiased kind
+    assert type(weighted) is CorrelationWeighted and type(weighted.base) is DebiasedWhittle
 
 
 def test_log_prob_maps_non_finite_to_minus_inf(generic_card):
@@ -146,8 +272,7 @@ def test_debiased_likelihood_follows_leakage_where_the_plain_one_cannot():
     theta = model.pack(p["omega0"], p["gamma"], p["sigma_noise"], np.zeros(model.n_knots),
                        extra=[np.log(8.0), np.log(1.0), np.log(1.0), np.log(6.0)])[None]
     debiased, _ = model.expected_power(theta)
-    model.debiased = None  # the plain tapered Whittle on the same model
-    plain, _ = model.expected_power(theta)
+    plain, _ = model.with_likelihood(TaperedWhittle(model.record)).expected_power(theta)  # the plain tapered Whittle
     f = model.spectrum.freq
     low = (f > 0.02) & (f < 0.08)  # below the sea's cut-off: only leaked power
     assert 0.7 < np.mean(acc[low] / debiased[0][low]) < 1.4
@@ -164,8 +289,8 @@ def _kernel_case(fps=FPS, n=N):
 
 
 def test_whittle_kernel_fallback_walkers_equal_the_reference():
-    """Walkers outside the fast path's accuracy bound go through the reference functions."""
-    from vida_bayes.fit.likelihood import FAST_Q2_MAX, WhittleKernel
+    """Walkers outside the fast path's accuracy bound go through the plain functions."""
+    from vida_bayes.fit.likelihood.tapered import FAST_Q2_MAX
 
     model = _kernel_case()
     theta = model.sample_prior(np.random.default_rng(5), 8)
@@ -178,7 +303,7 @@ def test_whittle_kernel_fallback_walkers_equal_the_reference():
     gain = np.random.default_rng(1).normal(0, 2, (8, len(model.omega)))
     gain_nyq = np.random.default_rng(2).normal(0, 2, 8)
     for aliases in (True, False):
-        k = WhittleKernel(model.omega, model.power, model.B, model.dt, model.n, aliases=aliases)
+        k = TaperedWhittle(model.record, aliases=aliases)
         for gn in ((None, None), (gain, gain_nyq)):
             ll = k.loglike(o0, g, s, L, *gn)
             log_psd = L @ model.B.T + (0 if gn[0] is None else gn[0])
@@ -198,7 +323,7 @@ def test_whittle_kernel_fallback_walkers_equal_the_reference():
 
 @pytest.mark.parametrize("m", [899, 900, 9, 2, 1])
 def test_sum_log_bins_equals_the_direct_sum_and_falls_back_where_products_leave_the_normal_range(m):
-    from vida_bayes.fit.likelihood import sum_log_bins
+    from vida_bayes.fit.likelihood._fast import sum_log_bins
 
     rng = np.random.default_rng(m)
     x = np.exp(rng.normal(0.0, 8.0, (m, 12)))  # powers over ~7 decades either way
@@ -221,68 +346,6 @@ def test_sum_log_bins_equals_the_direct_sum_and_falls_back_where_products_leave_
     assert np.array_equal(np.isnan(direct), np.isnan(got))
     assert np.allclose(got[fin], direct[fin], rtol=1e-13, atol=1e-12)
     assert np.array_equal(got[~fin & ~np.isnan(direct)], direct[~fin & ~np.isnan(direct)])
-
-
-@pytest.mark.parametrize("n", [N, N - 1])  # even N folds the second DCT, odd N does not
-def test_debiased_kernel_equals_its_reference(n):
-    model = _kernel_case(n=n)
-    model.use_debiased()
-    d = model.debiased
-    theta = model.sample_prior(np.random.default_rng(7), 12)
-    p = model.unpack(theta)
-    o0, g = p["omega0"].copy(), p["gamma"].copy()
-    o0[1], g[1] = 5.0, 5e-3  # quality factor 1000: the reference path
-    lf = p["log_psd_knots"] @ d.B_fine.T
-    args = (o0, g, p["sigma_noise"], lf, p["log_psd_knots"][:, -1])
-    e, er = d.expected(*args), d.expected_reference(*args)
-    # the transforms' rounding is ~1e-16 of each walker's largest value; the smallest bins lie 1e-11 below it
-    assert np.all(np.abs(e - er) <= 1e-12 * er.max(axis=1, keepdims=True))
-    assert np.array_equal(e[1], er[1])
-    ref = whittle_loglike(model.power, er)
-    assert np.allclose(d.loglike(*args), ref, rtol=1e-6, atol=0)
-    assert np.allclose(d.whittle(er), ref, rtol=1e-12, atol=0)
-    full = model.log_likelihood(theta)
-    assert np.all(np.isfinite(full))
-    with np.errstate(all="ignore"):
-        bad = d.loglike(np.full(2, np.nan), g[:2], p["sigma_noise"][:2], lf[:2], args[4][:2])
-    assert np.all(bad == -np.inf)
-
-
-@pytest.mark.parametrize("n", [64, 65])
-def test_debiased_expectation_equals_the_dense_quadratic_form(n):
-    """E|Z|² of the mean-removed, tapered DFT, Z = (1/N) sum_t w_t (x_t - mean x) e^{-2 pi i nu t/N},
-    is g^H C g with g_t = (w_t e_t - W/N)/N: the kernel (both paths) against that, from its own
-    autocovariance."""
-    from scipy.fft import dct
-    from scipy.linalg import toeplitz
-
-    from vida_bayes.fit.likelihood import DebiasedKernel, taper
-    from vida_bayes.fit.spectrum import interpolation_matrix
-
-    dt = 0.1
-    freq_fine = np.arange(n + 1) / (2 * n * dt)
-    freq_fine[0] = freq_fine[1] / 2
-    B = interpolation_matrix(np.array([freq_fine[1], freq_fine[-1]]), freq_fine)
-    kernel = DebiasedKernel(2 * np.pi * np.arange(1, n // 2) / (n * dt), np.ones(n // 2 - 1), B, freq_fine, dt, n)
-    omega0, gamma, sigma = np.array([6.0, 3.0]), np.array([0.5, 2.0]), np.array([0.01, 0.3])
-    knots = np.array([[2.0, -3.0], [0.5, 0.5]])
-    fast = kernel.expected(omega0, gamma, sigma, knots @ B.T, knots[:, -1])
-    ref = kernel.expected_reference(omega0, gamma, sigma, knots @ B.T, knots[:, -1])
-    w, t, ws = taper(n), np.arange(n), 2 * np.pi / dt
-    for i in range(2):
-        w2 = kernel.w_fine**2
-        s = np.exp(knots[i] @ B.T) / ((omega0[i] ** 2 - w2) ** 2 + gamma[i] ** 2 * w2)
-        for sign in (-1, 1):
-            wa2 = (kernel.w_fine + sign * ws) ** 2
-            s = s + np.exp(knots[i, -1]) / ((omega0[i] ** 2 - wa2) ** 2 + gamma[i] ** 2 * wa2)
-        C = toeplitz((dct(s, type=1) * (0.5 / (2 * n * dt)))[:n]) + sigma[i] ** 2 * np.eye(n)
-        dense = []
-        for nu in range(1, n // 2):
-            e = np.exp(-2j * np.pi * nu * t / n)
-            g = (w * e - np.sum(w * e) / n) / n
-            dense.append(np.real(np.conj(g) @ C @ g))
-        assert np.allclose(fast[i], dense, rtol=1e-10, atol=0)
-        assert np.allclose(ref[i], dense, rtol=1e-10, atol=0)
 
 
 def test_debiased_expectation_models_the_mean_removal_at_the_lowest_bins():
@@ -315,7 +378,7 @@ def test_bin_correlation_equals_the_dense_covariance_of_the_tapered_dft():
     |cov|² + |pseudo|² for Gaussian Z: the correlation against that, built directly for n = 96."""
     from scipy.linalg import toeplitz
 
-    from vida_bayes.fit.likelihood import bin_correlation, bin_correlation_weights, taper
+    from vida_bayes.fit.likelihood import bin_correlation, bin_correlation_weights
 
     n, sigma = 96, 0.2
     lags = np.arange(n)
@@ -358,7 +421,7 @@ def test_bin_correlation_of_a_boat_matches_simulated_records():
                                                     **kwargs).y) for k in range(200)])
     y = simulate_oscillator(duration=180.0, fps=10.0, rng=np.random.default_rng(1), **kwargs).y
     model = OscillatorModel(y, 0.1, card, phenomenon=copy.copy(card.phenomenon).bind(y, 0.1, RestSpec(), {}))
-    corr = model.bin_correlation(theta)
+    corr = correlation_at(DebiasedWhittle(model.record), theta, model.log_gain)
     mc = np.corrcoef(P.T)
     f = np.arange(1, P.shape[1] + 1) / 180.0
     for lo, hi, tol in ((0.0, 0.05, 0.08), (0.05, 0.1, 0.08), (0.6, 1.0, 0.03), (1.0, 2.0, 0.02)):
@@ -374,13 +437,14 @@ def test_weighted_score_variability_is_j_not_h():
     """The Godambe ingredients on sailboat_pitch simulation 21: over 200 time-domain records at the truth,
     the weighted Whittle score's variance matches ``J = G'W R W G`` (measured 0.95-1.05 of it along the
     resonance, the hull and the sea state), while ``H = G'W G``, what the weighted likelihood's curvature
-    claims, overstates it by 1.4-2.3 there: the reason for the curvature adjustment."""
+    claims, overstates it by 1.4-2.3 there: the reason for the sandwich map."""
     import copy
 
     from vida_bayes.calibration._sim import simulation_seeds
     from vida_bayes.cards import load_card
     from vida_bayes.fit.likelihood import bin_correlation_weights
     from vida_bayes.fit.run import RestSpec
+    from vida_bayes.fit.sandwich import log_expected_jacobian
     from vida_bayes.simulate._card import truth_from_prior
 
     card = load_card("sailboat_pitch")
@@ -390,10 +454,11 @@ def test_weighted_score_variability_is_j_not_h():
                                                     **kwargs).y) for k in range(200)])
     y = simulate_oscillator(duration=180.0, fps=10.0, rng=np.random.default_rng(1), **kwargs).y
     model = OscillatorModel(y, 0.1, card, phenomenon=copy.copy(card.phenomenon).bind(y, 0.1, RestSpec(), {}))
-    corr = model.bin_correlation(theta)
+    debiased = DebiasedWhittle(model.record)
+    corr = correlation_at(debiased, theta, model.log_gain)
     w = bin_correlation_weights(corr)
-    G = model.log_expected_jacobian(theta)
-    lam = model._debiased_expected(theta[None])[0]
+    G = log_expected_jacobian(debiased, model.log_gain, theta)
+    lam = debiased.expected(theta[None], model.log_gain)[0]
     scores = ((P / lam - 1) * w) @ G
     mc = np.diag(np.cov(scores.T))
     H = np.diag(G.T @ (w[:, None] * G))
@@ -406,50 +471,8 @@ def test_weighted_score_variability_is_j_not_h():
         assert mc[j] / H[j] < 0.8, (name, mc[j] / H[j])
 
 
-def test_curvature_adjustment_gives_the_godambe_information():
-    from vida_bayes.fit.likelihood import curvature_adjustment
-
-    rng = np.random.default_rng(1)
-    m, d = 300, 5
-    G = rng.standard_normal((m, d))
-    G[:, 4] = 0.0  # a coordinate the record says nothing about (and a flat prior)
-    lag = np.abs(np.subtract.outer(np.arange(m), np.arange(m)))
-    R = np.where(lag == 0, 1.0, 0.4 * np.exp(-lag / 4.0))
-    w = 1.0 / R.sum(axis=1)
-    flat = np.zeros((d, d))
-    C, ratios = curvature_adjustment(G, w, R, flat, max_ratio=100.0)
-    H = G.T @ (w[:, None] * G)
-    J = (w[:, None] * G).T @ R @ (w[:, None] * G)
-    informed = slice(0, 4)
-    godambe = H[informed, informed] @ np.linalg.solve(J[informed, informed], H[informed, informed])
-    assert np.allclose((C.T @ H @ C)[informed, informed], godambe, rtol=1e-6)
-    assert np.allclose(C[4], np.eye(d)[4]) and np.allclose(C[:, 4], np.eye(d)[:, 4])
-    # g changing sign from bin to bin inside correlated blocks: the weights left every direction too wide
-    assert len(ratios) == 4 and np.all(ratios > 1)
-    # independent bins: nothing to adjust
-    C0, r0 = curvature_adjustment(G, None, np.eye(m), flat)
-    assert np.allclose(C0, np.eye(d)) and np.allclose(r0, 1.0)
-    # the ratios are clipped at max_ratio (a factor 2 on the sd)
-    C2, r2 = curvature_adjustment(G, None, np.eye(m) * 0.01, flat, max_ratio=4.0)
-    assert np.allclose(r2, 100.0) and np.allclose((C2.T @ (G.T @ G) @ C2)[informed, informed], 4 * (G.T @ G)[informed, informed])
-    # a direction the record barely informs (its prior holds 99.9 % of the precision) is left alone and is
-    # not mixed into the others, however much sharper they are
-    Gs = G.copy()
-    Gs[:, 0] *= 1e3
-    Gs[:, 3] *= 1e-3
-    prior = np.diag([0.0, 0.0, 0.0, 1e3 * np.sum(w * Gs[:, 3] ** 2), 1.0])
-    C3, r3 = curvature_adjustment(Gs, w, R, prior, max_ratio=100.0)
-    H3 = Gs.T @ (w[:, None] * Gs)
-    sd = np.sqrt(np.diag(np.linalg.pinv(H3 + prior)))
-    scaled = (C3 - np.eye(d)) * sd[None, :] / sd[:, None]  # a one-sd move's effect, in sd of the argument
-    assert len(r3) == 3 and np.abs(scaled[3]).max() < 0.01 and np.abs(scaled[:, 3]).max() < 0.01, scaled
-    J3 = (w[:, None] * Gs).T @ R @ (w[:, None] * Gs)
-    top = slice(0, 3)
-    assert np.allclose((C3.T @ H3 @ C3)[top, top], H3[top, top] @ np.linalg.solve(J3[top, top], H3[top, top]), rtol=1e-4)
-
-
 def test_sandwich_draw_map_gives_the_draws_the_godambe_spread():
-    from vida_bayes.fit.likelihood import sandwich_draw_map
+    from vida_bayes.fit.sandwich import sandwich_draw_map
 
     rng = np.random.default_rng(3)
     m, d = 300, 4
@@ -477,7 +500,7 @@ def test_sandwich_draw_map_gives_the_draws_the_godambe_spread():
 
 
 def test_informed_spread_is_one_for_the_modes_gaussian_and_grows_with_a_wider_posterior():
-    from vida_bayes.fit.likelihood import informed_spread
+    from vida_bayes.fit.sandwich import informed_spread
 
     rng = np.random.default_rng(8)
     m, d = 300, 4
@@ -496,7 +519,7 @@ def test_informed_spread_is_one_for_the_modes_gaussian_and_grows_with_a_wider_po
 def test_sandwich_leaves_alone_a_direction_where_the_draws_are_wider_than_the_modes_gaussian():
     """Draws three times wider (in sd) than the mode's curvature says along one informed direction: the
     map keeps that direction's spread and still narrows the others; without the gate it narrows it too."""
-    from vida_bayes.fit.likelihood import SANDWICH_MAX_SPREAD, informed_spread, sandwich_draw_map
+    from vida_bayes.fit.sandwich import SANDWICH_MAX_SPREAD, informed_spread, sandwich_draw_map
 
     rng = np.random.default_rng(3)
     m, d = 300, 4
@@ -529,7 +552,7 @@ def test_sandwich_whitened_by_the_draws_keeps_a_bounded_flat_direction_in_place(
     record's mapped draws left the prior); whitened by the draws, it moves every coordinate by at most a
     few of its own sd, and the covariance becomes (draws_cov^-1 + Delta)^-1.  The draws are the mode's
     Gaussian given the bounded coordinate, which is uniform on (-1, 1)."""
-    from vida_bayes.fit.likelihood import informed_spread, sandwich_draw_map
+    from vida_bayes.fit.sandwich import informed_spread, sandwich_draw_map
 
     rng = np.random.default_rng(5)
     m, d = 300, 4
@@ -565,7 +588,7 @@ def test_sandwich_given_held_coordinates_leaves_them_and_narrows_the_others_give
     """``held``: the held coordinates' draws are untouched, and the others' distribution given them gets
     the Godambe spread of the sub-model with the held ones fixed, (P_AA + H_AA J_AA^-1 H_AA)^-1; the
     joint map instead moves the held coordinate too."""
-    from vida_bayes.fit.likelihood import informed_spread, sandwich_draw_map
+    from vida_bayes.fit.sandwich import informed_spread, sandwich_draw_map
 
     rng = np.random.default_rng(11)
     m, d = 300, 4
@@ -597,34 +620,6 @@ def test_sandwich_given_held_coordinates_leaves_them_and_narrows_the_others_give
     Om_joint, _ = sandwich_draw_map(G, w, R, P, min_share=0.0, max_ratio=100.0, draws_cov=cov, held=[])
     assert np.abs(Om_joint[F] - np.eye(d)[F]).max() > 0.01
     assert np.allclose(informed_spread(G, w, R, P, cov, min_share=0.0, held=F), 1.0)
-
-
-def test_model_reads_the_whittle_terms_through_the_adjustment(generic_card):
-    import dataclasses
-
-    from vida_bayes.fit.likelihood import bin_correlation_weights
-
-    card = dataclasses.replace(generic_card, likelihood="debiased_whittle")
-    r = simulate_oscillator(5.0, 0.4, red_psd(2000.0, 0.3, 5 / 3), 20, FPS, 0.05, rng=3)
-    model = OscillatorModel(r.y, 1 / FPS, card)
-    theta = model.pack(5.0, 0.4, 0.05, np.log(red_psd(2000.0, 0.3, 5 / 3)(model.knots_hz)))
-    model.use_bin_weights(theta)
-    assert np.all(bin_correlation_weights(model._bin_corr) == model.debiased.bin_weights)
-    rng = np.random.default_rng(2)
-    others = theta + 0.01 * rng.standard_normal((4, len(theta)))
-    before = model.log_likelihood(others)
-    model.use_curvature_adjustment(theta)
-    center, C = model.curvature
-    assert not np.allclose(C, np.eye(len(theta)))
-    model.curvature = None
-    at_center = model.log_likelihood(theta[None])
-    model.curvature = (center, C)
-    assert np.allclose(model.log_likelihood(theta[None]), at_center)  # the mode's value is kept
-    model.curvature = None
-    expect = model.log_likelihood(theta + (others - theta) @ C.T)
-    model.curvature = (center, C)
-    assert np.allclose(model.log_likelihood(others), expect, rtol=0, atol=1e-9)
-    assert np.max(np.abs(before - expect)) > 1e-3
 
 
 @pytest.mark.parametrize("n", [2, 11, 1800, 1801])
