@@ -8,6 +8,8 @@
   ``"sampler"``; ``"warnings"``.
 * ``force_draws.nc`` — posterior draws of ``u(t)`` (signal/s²).
 * ``paper_spectrum.csv`` and ``paper_force.csv`` — the paper's Fig. 4–6 data.
+
+ArviZ and emcee are imported inside the functions that use them (``import vida_bayes`` stays cheap).
 """
 from __future__ import annotations
 

@@ -18,6 +18,9 @@
   and returns the chain in ``theta``.
 * :func:`find_stuck_walkers` — walkers whose mean log-probability stays far
   below the others' or that hardly ever move are reported and left out.
+
+emcee, ArviZ and tqdm are imported inside the functions that use them, so that
+``import vida_bayes`` does not load them.
 """
 from __future__ import annotations
 

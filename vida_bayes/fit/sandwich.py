@@ -102,11 +102,9 @@ def sandwich_draw_map(jacobian, weights, corr, prior_precision, min_share: float
     precision ``I`` becomes ``I + U (H_adj - diag(share)) U'`` with
     ``H_adj = H^1/2 V mu V' H^1/2`` (the Godambe information in the adjusted
     subspace), and ``Omega_z`` is its inverse square root, so the draws'
-    covariance goes from ``Q^-1`` to ``(prior_precision + H J^-1 H)^-1``.  The
-    sampler keeps the unadjusted posterior's geometry (measured: reading the
-    likelihood through ``C`` instead left a boat's damping with 4 times the
-    autocorrelation time).  Only narrowing is applied (``mu`` below 1 is
-    taken as 1), so the draws only move towards the mean.
+    covariance goes from ``Q^-1`` to ``(prior_precision + H J^-1 H)^-1``; the
+    sampler keeps the unadjusted posterior's geometry.  Only narrowing is
+    applied (``mu`` below 1 is taken as 1): the draws only move towards the mean.
 
     With ``draws_cov`` (the draws' own covariance) the same precision increment
     ``Delta = Q^1/2 U (H_adj - diag(share)) U' Q^1/2`` is applied in coordinates
@@ -125,14 +123,11 @@ def sandwich_draw_map(jacobian, weights, corr, prior_precision, min_share: float
     ``x_held``), only ``r`` is mapped, by this same map computed for the sub-model with ``x_held``
     fixed (the Jacobian's other columns, the prior precision's block, and ``r``'s covariance, the
     conditional one).  Used for a transfer function's geometry (a hull's length), whose information
-    comes from the position of the response's zeros: there the linearised Godambe correction narrowed
-    well-calibrated draws (see ``[likelihood] sandwich_conditional_on`` in the cards).
+    comes from the position of the response's zeros, where the linearised correction narrowed
+    well-calibrated draws (``[likelihood] sandwich_conditional_on``).
 
-    Returns
-    -------
-    Omega : ndarray, shape (D, D)
-    ratios : ndarray
-        The information ratios before clipping, one per adjusted direction.
+    Returns ``(Omega (D, D), ratios)``: the map and the information ratios before clipping, one per
+    adjusted direction.
     """
     if held is not None and len(held):
         return _map_given_held(jacobian, weights, corr, prior_precision, min_share, max_ratio, draws_cov, max_spread, held)
