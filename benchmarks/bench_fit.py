@@ -26,6 +26,7 @@ sys.path.insert(0, str(ROOT))
 warnings.simplefilter("ignore")
 
 from vida_bayes.cards import load_card  # noqa: E402
+from vida_bayes.fit.likelihood import DebiasedWhittle  # noqa: E402
 from vida_bayes.fit.model import OscillatorModel  # noqa: E402
 from vida_bayes.simulate import red_psd, simulate_oscillator, white_psd  # noqa: E402
 
@@ -103,8 +104,7 @@ def likelihood():
     card = load_card("generic_oscillator")
     r = simulate_oscillator(5.0, 0.4, red_psd(2000.0, 0.3, 5 / 3), 60, FPS, 0.05, rng=1)
     model = OscillatorModel(r.y, 1 / FPS, card)
-    debiased = OscillatorModel(r.y, 1 / FPS, card)
-    debiased.use_debiased()
+    debiased = model.with_likelihood(DebiasedWhittle(model.record))
     w = 24
     theta = model.sample_prior(np.random.default_rng(0), w)
     ll = _celerite_loglike(r.y, 1 / FPS, 0.05)

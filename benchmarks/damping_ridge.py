@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import dataclasses
 import sys
 import time
 import warnings
@@ -38,7 +39,7 @@ from scipy.optimize import minimize  # noqa: E402
 
 from vida_bayes.calibration._sim import simulation_seeds  # noqa: E402
 from vida_bayes.cards import load_card  # noqa: E402
-from vida_bayes.fit.likelihood import tapered_power  # noqa: E402
+from vida_bayes.fit.likelihood import CorrelationWeighted, DebiasedWhittle, correlation_at, tapered_power  # noqa: E402
 from vida_bayes.fit.model import OscillatorModel  # noqa: E402
 from vida_bayes.simulate import simulate_oscillator  # noqa: E402
 from vida_bayes.simulate._card import calibration_rest, truth_from_prior  # noqa: E402
@@ -75,13 +76,13 @@ def ridge(card, index, kwargs, theta, n_periodograms: int) -> dict:
     mean_power = np.mean([tapered_power(y) for y in ys], axis=0)
     phen = copy.copy(card.phenomenon).bind(ys[0], dt, calibration_rest(card), {})
     model = OscillatorModel(ys[0], dt, card, phenomenon=phen)
-    model.use_debiased()
-    weights = model.use_bin_weights(theta)  # as the fit weights them, here at the truth
-    lam = model._debiased_expected(theta[None])[0]
+    corr = correlation_at(DebiasedWhittle(model.record), theta, model.log_gain)  # as the fit weights them, here at the truth
+    lam = DebiasedWhittle(model.record).expected(theta[None], model.log_gain)[0]
     freq = model.spectrum.freq
     bands = {f"{a:g}-{b:g}": float(np.mean((mean_power / lam)[(freq >= a) & (freq < b)])) for a, b in BANDS_HZ}
-    model.debiased.power = mean_power
-    model.debiased.set_bin_weights(weights)
+    # the same weights on the mean periodogram: a record whose power is the mean of the simulations'
+    averaged = dataclasses.replace(model.record, power=mean_power)
+    model = model.with_likelihood(CorrelationWeighted(DebiasedWhittle(averaged), corr))
 
     def objective(x):
         return -float(model.log_likelihood(np.atleast_2d(x))[0])

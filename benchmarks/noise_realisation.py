@@ -48,6 +48,7 @@ def analyse(folder: Path) -> dict:
     from vida_bayes.calibration._sim import simulation_seeds
     from vida_bayes.cards import load_card
     from vida_bayes.fit.likelihood import tapered_power
+    from vida_bayes.fit.likelihood import DebiasedWhittle
     from vida_bayes.fit.model import OscillatorModel
     from vida_bayes.fit.run import AUTO_DEBIAS_DECAYS
     from vida_bayes.simulate import simulate_oscillator
@@ -69,7 +70,7 @@ def analyse(folder: Path) -> dict:
         sim = simulate_oscillator(duration=duration, fps=fps, rng=sim_rng, **kwargs)
         model = OscillatorModel(sim.y, 1.0 / fps, card)
         if np.exp(theta[1]) * duration / 2 < AUTO_DEBIAS_DECAYS:
-            model.use_debiased()
+            model = model.with_likelihood(DebiasedWhittle(model.record))
         lam, force = (np.asarray(a)[0] for a in model.expected_power(theta[None]))
         floor = force < 0.5 * lam
         p = rec["parameters"]["sigma_noise"]
@@ -111,6 +112,7 @@ def seed_statistic(seed: int, n_sims: int = 400, card_name: str = "generic_oscil
     from vida_bayes.calibration._sim import simulation_seeds
     from vida_bayes.cards import load_card
     from vida_bayes.fit.likelihood import tapered_power
+    from vida_bayes.fit.likelihood import DebiasedWhittle
     from vida_bayes.fit.model import OscillatorModel
     from vida_bayes.fit.run import AUTO_DEBIAS_DECAYS
     from vida_bayes.simulate import simulate_oscillator
@@ -125,7 +127,7 @@ def seed_statistic(seed: int, n_sims: int = 400, card_name: str = "generic_oscil
         sim = simulate_oscillator(duration=duration, fps=fps, rng=sim_rng, **kwargs)
         model = OscillatorModel(sim.y, 1.0 / fps, card)
         if np.exp(theta[1]) * duration / 2 < AUTO_DEBIAS_DECAYS:
-            model.use_debiased()
+            model = model.with_likelihood(DebiasedWhittle(model.record))
         lam, force = (np.asarray(a)[0] for a in model.expected_power(theta[None]))
         floor = force < 0.5 * lam
         if floor.sum() < MIN_FLOOR_BINS:

@@ -33,6 +33,7 @@ warnings.simplefilter("ignore")
 
 from vida_bayes.calibration._sim import simulation_seeds  # noqa: E402
 from vida_bayes.cards import load_card  # noqa: E402
+from vida_bayes.fit.likelihood import DebiasedWhittle  # noqa: E402
 from vida_bayes.fit.model import OscillatorModel  # noqa: E402
 from vida_bayes.fit.run import AUTO_DEBIAS_DECAYS  # noqa: E402
 from vida_bayes.simulate import simulate_oscillator  # noqa: E402
@@ -79,7 +80,7 @@ def main(argv=None) -> None:
         names = model.names
         debiased = np.exp(theta[1]) * DURATION / 2 < AUTO_DEBIAS_DECAYS
         if debiased:
-            model.use_debiased()
+            model = model.with_likelihood(DebiasedWhittle(model.record))
         kinds.append(debiased)
         rows["auto"].append(np.concatenate(record_scores(model, theta)))
         rows["control"].append(np.concatenate(record_scores(model, theta, noise_scale=1.02)))

@@ -125,7 +125,7 @@ class Card:
     bin_weights: str = "none"
     curvature_adjustment: str = "none"
     #: sampled coordinates the sandwich map holds fixed, acting on the others given them (``[likelihood]
-    #: sandwich_conditional_on``; see :func:`vida_bayes.fit.likelihood.sandwich_draw_map`)
+    #: sandwich_conditional_on``; see :func:`vida_bayes.fit.sandwich.sandwich_draw_map`)
     sandwich_conditional_on: tuple = ()
 
     def lowest_frequency_hz(self) -> float:

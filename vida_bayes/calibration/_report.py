@@ -323,7 +323,7 @@ def write_report(out, card, cfg: dict, n_sims: int, provenance: dict) -> dict:
         summary["unadjusted"] = {"n_simulations": len(raw), "parameters": summarise(raw, names)}
     sandwiched = [r["sandwich"] for r in ok if "sandwich" in r]
     if sandwiched:
-        from ..fit.likelihood import SANDWICH_MAX_SPREAD
+        from ..fit.sandwich import SANDWICH_MAX_SPREAD
 
         wide = [int(np.sum(np.asarray(s.get("draws_spread", []), dtype=float) > SANDWICH_MAX_SPREAD)) for s in sandwiched]
         summary["sandwich"] = {
