@@ -15,8 +15,7 @@ from threadpoolctl import threadpool_limits
 
 from .._errors import VidaInputError
 from ..cards import Card
-from .likelihood import TaperedWhittle, correlation_at, make_likelihood
-from .likelihood.factory import debiased_kind
+from .likelihood import TaperedWhittle, correlation_at, debiased_kind, make_likelihood
 from .model import OscillatorModel
 from .paper import PaperEstimate, paper_estimate
 from .phenomenon import NoPhenomenon

@@ -29,8 +29,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from .._errors import VidaInputError
-from .likelihood import CorrelationWeighted, DebiasedWhittle, correlation_at
-from .likelihood.factory import debiased_kind
+from .likelihood import CorrelationWeighted, DebiasedWhittle, correlation_at, debiased_kind
 
 #: the sandwich map is not applied where more than this fraction of the mapped draws would leave the
 #: prior's support: a linear map about the mean cannot represent such a posterior (below it, those

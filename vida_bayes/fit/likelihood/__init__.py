@@ -9,13 +9,13 @@
 """
 from .base import SpectralRecord, WhittleLikelihood, no_gain
 from .debiased import DebiasedWhittle
-from .factory import make_likelihood
+from .factory import debiased_kind, make_likelihood
 from .periodogram import TAPER_FRACTION, model_spectrum, taper, tapered_power, tukey_window, whittle_loglike
 from .tapered import TaperedWhittle
 from .weighted import CorrelationWeighted, bin_correlation, bin_correlation_weights, correlation_at
 
 __all__ = [
     "SpectralRecord", "WhittleLikelihood", "no_gain", "TaperedWhittle", "DebiasedWhittle", "CorrelationWeighted",
-    "make_likelihood", "bin_correlation", "bin_correlation_weights", "correlation_at", "TAPER_FRACTION",
+    "make_likelihood", "debiased_kind", "bin_correlation", "bin_correlation_weights", "correlation_at", "TAPER_FRACTION",
     "model_spectrum", "taper", "tapered_power", "tukey_window", "whittle_loglike",
 ]

@@ -1,18 +1,14 @@
 """Which likelihood a card gets: the one place that reads ``[likelihood] kind`` and ``bin_weights``.
 
-============================  ==================================================================
-card                          likelihood
-============================  ==================================================================
-``kind = "tapered_whittle"``  :class:`~.tapered.TaperedWhittle`
-``kind = "debiased_whittle"`` :class:`~.debiased.DebiasedWhittle`
-``kind = "auto"``             tapered, or debiased once the fit's mode shows a resonance narrow
-                              for the record (``narrow``; see :data:`vida_bayes.fit.run.AUTO_DEBIAS_DECAYS`)
-``bin_weights = "correlation"`` :class:`~.weighted.CorrelationWeighted` on the debiased kind, once
-                              the bins' correlation at the mode (``corr``) is known
-============================  ==================================================================
+* ``kind = "tapered_whittle"``: :class:`~.tapered.TaperedWhittle`.
+* ``kind = "debiased_whittle"``: :class:`~.debiased.DebiasedWhittle`.
+* ``kind = "auto"``: tapered, or debiased once the fit's mode shows a resonance
+  narrow for the record (``narrow``; see :data:`vida_bayes.fit.run.AUTO_DEBIAS_DECAYS`).
+* ``bin_weights = "correlation"``: :class:`~.weighted.CorrelationWeighted` on the
+  debiased kind, once the bins' correlation at the mode (``corr``) is known.
 
-The fit asks for the likelihood again, with ``narrow`` or ``corr``, after it
-has found a mode; each call builds a new, complete object.
+The fit asks again, with ``narrow`` or ``corr``, after it has found a mode;
+each call builds a new, complete object.
 """
 from __future__ import annotations
 
