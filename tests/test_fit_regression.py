@@ -6,7 +6,8 @@ and writes the fit folder; the summary's parameter quantiles and means, the forc
 and the paper's estimate must equal the numbers in ``data/fit_regression.json``, recorded before the
 fit core was reorganised.  The comparison is to a relative 1e-12 (not bitwise, so that a BLAS
 library summing in another order does not fail it; any change of the random stream or of the
-arithmetic's order in the fit moves these numbers by far more).
+arithmetic's order in the fit moves these numbers by far more).  After the reorganisation the
+numbers were bitwise equal on the machine that recorded them.
 
 Regenerate (only for an intended change of behaviour): ``python tests/test_fit_regression.py``.
 """
