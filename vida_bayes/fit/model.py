@@ -21,7 +21,7 @@ from ..oscillator import transfer_power
 from ..spectral import analysis_bins
 from .likelihood import SpectralRecord, WhittleLikelihood, make_likelihood
 from .phenomenon import NoPhenomenon, PhenomenonHooks
-from .sampler import FloorCoordinates
+from .proposals import FloorCoordinates
 
 
 class OscillatorModel:
@@ -170,7 +170,7 @@ class OscillatorModel:
         return ll + self.phenomenon.extra_loglike(self, theta)
 
     def floor_coordinates(self):
-        """The :class:`~vida_bayes.fit.sampler.FloorCoordinates` the sampler works in, or ``None``.
+        """The :class:`~vida_bayes.fit.proposals.FloorCoordinates` the sampler works in, or ``None``.
 
         ``a`` is the displacement PSD per unit force PSD at Nyquist, ``|H(omega_N)|²``
         plus the two aliases at ``omega_N ∓ omega_s`` that the likelihood adds; a

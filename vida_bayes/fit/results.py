@@ -22,7 +22,7 @@ import numpy as np
 
 from .. import __version__
 from ..tracks_io import format_table
-from .sampler import FLOOR_WEIGHT
+from .proposals import FLOOR_WEIGHT
 from .sandwich import CURVATURE_MAX_RATIO, SANDWICH_MAX_SPREAD
 
 #: Bumped when the fit folder's layout changes; ``vida report`` checks it.
