@@ -67,8 +67,8 @@ def main(argv=None) -> int:
             s = run_calibration(card, args.sims, out, seed=args.seed, duration=duration, fps=fps,
                                 dask=cluster.scheduler_address, progress=False, report=False)
             wall = time.perf_counter() - t0
-        from vida_bayes.calibration._report import write_report
-        from vida_bayes.calibration._runner import run_config
+        from vida_bayes.calibration import write_report
+        from vida_bayes.calibration import run_config
         from vida_bayes.cards import load_card
 
         c = load_card(card)

@@ -365,9 +365,9 @@ def boat():
 
     from threadpoolctl import threadpool_limits
 
-    from vida_bayes.calibration._sim import simulation_seeds
+    from vida_bayes.calibration import simulation_seeds
     from vida_bayes.fit.run import fit_signal
-    from vida_bayes.simulate._card import calibration_rest, truth_from_prior
+    from vida_bayes.simulate import calibration_rest, truth_from_prior
 
     rows, fits = [], []
     for name in ("sailboat_pitch", "sailboat_roll"):

@@ -189,7 +189,7 @@ def cdip(tmp: Path):
     import h5netcdf
 
     from vida_bayes.cards import load_card
-    from vida_bayes.simulate._card import write_simulation
+    from vida_bayes.simulate import write_simulation
 
     with h5netcdf.File(DATA / "cdip067_waves.nc", "r") as f:
         g = f.groups["XYZ"]

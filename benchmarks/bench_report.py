@@ -36,7 +36,7 @@ def breakdown(fit_dir: Path, tmp: Path) -> list:
     import warnings
 
     from vida_bayes.report import sections as SEC
-    from vida_bayes.report._context import load_context
+    from vida_bayes.report import load_context
 
     t0 = time.perf_counter()
     ctx = load_context(fit_dir, tmp / "figs")

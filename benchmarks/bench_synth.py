@@ -80,8 +80,8 @@ def plain_mp4_floor(tmp: Path, n_clips: int, n_frames: int, size=(640, 360)) -> 
 
 
 def physics_time(fit_dir: Path, scene: str, draws: int) -> float:
-    from vida_bayes.synthesis._card import load_scene_card
-    from vida_bayes.synthesis._fit import read_fit, select_draws
+    from vida_bayes.synthesis import load_scene_card
+    from vida_bayes.synthesis import read_fit, select_draws
     from vida_bayes.synthesis.scenes import SCENES, Drive
 
     cls = SCENES[scene]
@@ -147,7 +147,7 @@ def spread_check(fit_dir: Path) -> str:
     import xarray as xr
     from scipy.integrate import solve_ivp
 
-    from vida_bayes.synthesis._card import load_scene_card
+    from vida_bayes.synthesis import load_scene_card
     from vida_bayes.synthesis.scenes import Drive, Shrub
 
     with xr.open_dataset(fit_dir / "phenomenon.nc", engine="h5netcdf") as ds:

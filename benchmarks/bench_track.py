@@ -26,8 +26,8 @@ sys.path.insert(0, str(ROOT))
 
 import cv2  # noqa: E402
 
-from vida_bayes.track import _synthetic as S  # noqa: E402
-from vida_bayes.track import track  # noqa: E402
+from vida_bayes.track import synthetic as S  # noqa: E402
+from vida_bayes.track import track_video  # noqa: E402
 
 
 def rms(a):
@@ -94,7 +94,7 @@ def main(argv=None):
     truth = S.render_translation(video, shifts, shape=(720, 1280), centre=(640.3, 360.6), radius=60,
                                  noise=2.0, blur=0.6, seed=11)
     t_render = time.perf_counter() - t0
-    res = track(video, [truth[0]], patch=args.patch, progress=False)
+    res = track_video(video, [truth[0]], patch=args.patch, progress=False)
     e = np.c_[res.x[:, 0], res.y[:, 0]] - truth
     ours = (rms(e[:, 0]), rms(e[:, 1]), rms(np.hypot(e[:, 0], e[:, 1])))
     lost = int((~res.ok).sum())
@@ -115,7 +115,7 @@ def main(argv=None):
                                           width=90, noise=2.0, blur=0.6, seed=12)
     top0 = tops[0]
     base_pt = bases[0] + 40 * np.array([np.sin(ang_true[0]), -np.cos(ang_true[0])])
-    rm = track(mast, [top0, base_pt], patch=args.patch, progress=False)
+    rm = track_video(mast, [top0, base_pt], patch=args.patch, progress=False)
     ang_err_deg = rms(np.degrees(rm.angle - ang_true))
 
     # 3) throughput (same video as 1), best of 3 each, interleaved
@@ -123,7 +123,7 @@ def main(argv=None):
     for _ in range(3):
         r_dec, nd = decode_rate(video, repeats=1)
         dec.append(r_dec)
-        r = track(video, [truth[0]], patch=args.patch, progress=False)
+        r = track_video(video, [truth[0]], patch=args.patch, progress=False)
         tr.append(len(r.t) / r.elapsed_s)
     r_dec, r_trk = max(dec), max(tr)
 

@@ -36,12 +36,12 @@ warnings.simplefilter("ignore")
 
 from scipy.optimize import minimize  # noqa: E402
 
-from vida_bayes.calibration._sim import simulation_seeds  # noqa: E402
+from vida_bayes.calibration import simulation_seeds  # noqa: E402
 from vida_bayes.cards import load_card  # noqa: E402
 from vida_bayes.fit.likelihood import tapered_power  # noqa: E402
 from vida_bayes.fit.model import OscillatorModel  # noqa: E402
 from vida_bayes.simulate import simulate_oscillator  # noqa: E402
-from vida_bayes.simulate._card import calibration_rest, truth_from_prior  # noqa: E402
+from vida_bayes.simulate import calibration_rest, truth_from_prior  # noqa: E402
 
 SEED, DURATION, FPS = 2025, 180.0, 10.0
 BANDS_HZ = [(0.0, 0.05), (0.05, 0.15), (0.15, 0.4), (0.4, 1.0), (1.0, 5.1)]

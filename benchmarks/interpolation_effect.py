@@ -27,7 +27,7 @@ CARDS = (("generic_oscillator", 60.0, 30.0), ("cantilever_tree", 60.0, 30.0), ("
 def main() -> None:
     warnings.simplefilter("ignore")
     from vida_bayes.cards import load_card
-    from vida_bayes.simulate._card import prior_model
+    from vida_bayes.simulate import prior_model
 
     t0 = time.perf_counter()
     lines = ["<!-- produced by: python benchmarks/interpolation_effect.py -->",

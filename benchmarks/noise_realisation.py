@@ -45,13 +45,13 @@ def analyse(folder: Path) -> dict:
     """The realised floor noise and σ_noise's PIT for every usable record of one run folder."""
     from scipy import stats
 
-    from vida_bayes.calibration._sim import simulation_seeds
+    from vida_bayes.calibration import simulation_seeds
     from vida_bayes.cards import load_card
     from vida_bayes.fit.likelihood import tapered_power
     from vida_bayes.fit.model import OscillatorModel
     from vida_bayes.fit.run import AUTO_DEBIAS_DECAYS
     from vida_bayes.simulate import simulate_oscillator
-    from vida_bayes.simulate._card import truth_from_prior
+    from vida_bayes.simulate import truth_from_prior
 
     run = json.loads((folder / "run.json").read_text())
     card = load_card(run["card"])
@@ -108,13 +108,13 @@ def analyse(folder: Path) -> dict:
 def seed_statistic(seed: int, n_sims: int = 400, card_name: str = "generic_oscillator", duration: float = 60.0,
                    fps: float = 30.0) -> tuple:
     """``(mean ln r realised, its se, mean ln r of one fresh noise set, records)`` for a run never fitted."""
-    from vida_bayes.calibration._sim import simulation_seeds
+    from vida_bayes.calibration import simulation_seeds
     from vida_bayes.cards import load_card
     from vida_bayes.fit.likelihood import tapered_power
     from vida_bayes.fit.model import OscillatorModel
     from vida_bayes.fit.run import AUTO_DEBIAS_DECAYS
     from vida_bayes.simulate import simulate_oscillator
-    from vida_bayes.simulate._card import truth_from_prior
+    from vida_bayes.simulate import truth_from_prior
 
     card = load_card(card_name)
     n = int(round(duration * fps))

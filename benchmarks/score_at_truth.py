@@ -31,12 +31,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 warnings.simplefilter("ignore")
 
-from vida_bayes.calibration._sim import simulation_seeds  # noqa: E402
+from vida_bayes.calibration import simulation_seeds  # noqa: E402
 from vida_bayes.cards import load_card  # noqa: E402
 from vida_bayes.fit.model import OscillatorModel  # noqa: E402
 from vida_bayes.fit.run import AUTO_DEBIAS_DECAYS  # noqa: E402
 from vida_bayes.simulate import simulate_oscillator  # noqa: E402
-from vida_bayes.simulate._card import truth_from_prior  # noqa: E402
+from vida_bayes.simulate import truth_from_prior  # noqa: E402
 
 DURATION, FPS, STEP = 60.0, 30.0, 1e-4
 

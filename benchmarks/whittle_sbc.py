@@ -43,11 +43,11 @@ def one(index: int) -> dict:
     """Fit one record whose periodogram is drawn from the model at the truth."""
     warnings.simplefilter("ignore")
     import vida_bayes.fit.model as model_module
-    from vida_bayes.calibration._sim import simulation_seeds
+    from vida_bayes.calibration import simulation_seeds
     from vida_bayes.cards import load_card
     from vida_bayes.fit.run import AUTO_DEBIAS_DECAYS, fit_signal
     from vida_bayes.simulate import simulate_oscillator
-    from vida_bayes.simulate._card import calibration_rest, truth_from_prior
+    from vida_bayes.simulate import calibration_rest, truth_from_prior
 
     card = load_card(CARD)
     sim_rng, fit_seed, _ = simulation_seeds(SEED, index)

@@ -1,6 +1,7 @@
 """Simulation-based calibration (``vida calibrate``): it passes for the real likelihood,
-fails for a deliberately miscalibrated one with the same number of simulations, gives
-the same ranks on a Dask cluster as on the local pool, resumes, and refuses bad input.
+fails for a deliberately miscalibrated model with the same number of simulations, gives
+the same ranks on a Dask cluster as on the local pool, resumes (also after a torn record),
+and refuses bad input.
 
 The SBC here is small: a card derived from ``generic_oscillator`` with narrower priors
 (f0 in 0.3–1.5 Hz, so a 60 s record holds >= 18 cycles of the lowest frequency),
@@ -11,16 +12,29 @@ observed 90 % coverage inside the 99 % binomial interval around 0.90.
 """
 from __future__ import annotations
 
+import gzip
 import json
+import math
 import shutil
 import time
 
 import numpy as np
 import pytest
 
-from vida_bayes._errors import VidaInputError
-from vida_bayes.calibration import coverage_table, run_calibration, uniformity_test
-from vida_bayes.calibration._stats import acceptance_interval
+import vida_bayes.calibration._sim as calibration_sim
+from vida_bayes import VidaInputError
+from vida_bayes._io import write_json_atomic
+from vida_bayes.calibration import (
+    acceptance_interval,
+    append_record,
+    compact,
+    coverage_table,
+    read_records,
+    records_path,
+    run_calibration,
+    uniformity_test,
+    write_records,
+)
 from vida_bayes.cards import load_card
 from vida_bayes.cli import main
 
@@ -87,16 +101,28 @@ def sbc_ok(card_path, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def sbc_bad(card_path, tmp_path_factory):
+    """The same SBC with a deliberately miscalibrated model: the simulated records carry half the noise
+    variance that the model, and the recorded truth, say.  For ``sigma_noise`` this is the same as a
+    likelihood that believes the noise variance is twice sigma_noise^2; the broken model lives here,
+    in the test, and runs in this process (jobs=1) where the patch applies."""
+    real = calibration_sim.simulate_oscillator
+
+    def halved_noise_variance(**kwargs):
+        return real(**{**kwargs, "sigma_noise": kwargs["sigma_noise"] / math.sqrt(2.0)})
+
     out = tmp_path_factory.mktemp("sbc") / "bad"
-    s = run_calibration(
-        card_path, N_SIMS, out, seed=SEED, duration=DURATION, fps=FPS, jobs=2, progress=False, _miscalibrate=2.0
-    )
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(calibration_sim, "simulate_oscillator", halved_noise_variance)
+        s = run_calibration(card_path, N_SIMS, out, seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False)
     return out, s
 
 
 def _ranks(out):
-    recs = [json.loads(p.read_text()) for p in sorted((out / "sims").glob("sim_*.json"))]
-    return {r["index"]: {k: v["rank"] for k, v in r["parameters"].items()} for r in recs}
+    return {r["index"]: {k: v["rank"] for k, v in r["parameters"].items()} for r in read_records(out)}
+
+
+def _indices(out):
+    return [r["index"] for r in read_records(out)]
 
 
 # -- the statistics on their own ----------------------------------------------------
@@ -143,8 +169,8 @@ def test_sbc_fails_for_a_miscalibrated_noise_variance(sbc_bad):
     assert s["n_simulations"] == N_SIMS
     ok, reasons = _check(s)
     assert not ok
-    # the likelihood believes the noise variance is twice sigma_noise^2: the posterior of
-    # sigma_noise sits low, so the truth ranks high
+    # the data hold half the noise variance the model says: the posterior of sigma_noise sits
+    # low, so the truth ranks high
     p = s["parameters"]["sigma_noise"]
     assert p["uniformity_p"] < P_MIN
     assert "piled high" in p["shape"]
@@ -152,7 +178,8 @@ def test_sbc_fails_for_a_miscalibrated_noise_variance(sbc_bad):
 
 def test_report_files_and_summary_contract(sbc_ok):
     out, s = sbc_ok
-    for f in ("index.html", "summary.json", "ranks.png", "ecdf.png", "coverage.png", "ranks.csv", "run.json"):
+    for f in ("index.html", "summary.json", "ranks.png", "ecdf.png", "coverage.png", "ranks.csv", "run.json",
+              "records.jsonl.gz"):
         assert (out / f).is_file(), f
     disk = json.loads((out / "summary.json").read_text())
     assert disk["n_simulations"] == N_SIMS and disk["n_failed"] == 0
@@ -181,18 +208,25 @@ def test_dask_local_cluster_gives_the_same_ranks(card_path, sbc_ok, tmp_path):
 
 
 # -- (4) resume and mixing ------------------------------------------------------------
+def _stopped_run(out_pool, out, n_kept):
+    """A run folder as a run stopped after ``n_kept`` simulations leaves it (the pool run's first records)."""
+    out.mkdir(parents=True)
+    shutil.copy(out_pool / "run.json", out / "run.json")
+    write_records(out, read_records(out_pool)[:n_kept])
+
+
 def test_resume_runs_only_the_missing_simulations(card_path, sbc_ok, tmp_path):
     out_pool, _ = sbc_ok
     out = tmp_path / "resume"
-    # a run stopped after 3 simulations: the pool run's first three records (saves 3 fits)
-    (out / "sims").mkdir(parents=True)
-    shutil.copy(out_pool / "run.json", out / "run.json")
-    for i in range(3):
-        shutil.copy(out_pool / "sims" / f"sim_{i:05d}.json", out / "sims")
-    stamps = {p.name: p.stat().st_mtime_ns for p in (out / "sims").glob("*.json")}
+    # a run killed after 3 simulations, in the middle of appending the 4th record (saves 3 fits)
+    _stopped_run(out_pool, out, 3)
+    kept = read_records(out)
+    with open(records_path(out), "ab") as fh:
+        fh.write(gzip.compress(json.dumps(read_records(out_pool)[3]).encode() + b"\n")[:-12])
+    assert _indices(out) == [0, 1, 2]
     s5 = run_calibration(card_path, 5, out, seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False)
     assert s5["n_new"] == 2 and s5["n_simulations"] == 5
-    assert all((out / "sims" / k).stat().st_mtime_ns == v for k, v in stamps.items())
+    assert read_records(out)[:3] == kept  # the finished records are kept as they were, not recomputed
     # in-process serial records equal the pool's: seeds are per simulation, not per worker
     pool = _ranks(out_pool)
     assert _ranks(out) == {i: pool[i] for i in range(5)}
@@ -209,7 +243,7 @@ def test_mixing_runs_is_refused(card_path, sbc_ok, change, tmp_path):
     out_pool, _ = sbc_ok
     out = tmp_path / "mix"
     shutil.copytree(out_pool, out)
-    n_before = len(list((out / "sims").glob("*.json")))
+    n_before = len(read_records(out))
     kw = dict(seed=SEED, duration=DURATION, fps=FPS)
     card = change.pop("card", card_path)
     kw.update(change)
@@ -217,21 +251,57 @@ def test_mixing_runs_is_refused(card_path, sbc_ok, change, tmp_path):
         kw.update(duration=60.0, fps=30.0, seed=SEED)
     with pytest.raises(VidaInputError, match="different calibration run"):
         run_calibration(card, N_SIMS + 1, out, jobs=1, progress=False, **kw)
-    assert len(list((out / "sims").glob("*.json"))) == n_before
+    assert len(read_records(out)) == n_before
+
+
+# -- the records file ------------------------------------------------------------------
+def test_records_file_keeps_earlier_records_through_a_torn_append(tmp_path):
+    """Appends never touch earlier records: a torn last record (a killed run) is dropped on reading
+    and cut off by the next append, and compacting keeps every record."""
+    records = [{"index": i, "status": "ok", "x": [0.1 * i, float("nan")]} for i in range(4)]
+    for r in records[:3]:
+        append_record(tmp_path, r)
+    size = records_path(tmp_path).stat().st_size
+    append_record(tmp_path, records[3])
+    with open(records_path(tmp_path), "r+b") as fh:
+        fh.truncate(size + 10)  # the fourth append cut short
+    expected = [{**r, "x": [r["x"][0], None]} for r in records]  # non-finite floats stored as null
+    assert read_records(tmp_path) == expected[:3]
+    append_record(tmp_path, records[3])
+    assert read_records(tmp_path) == expected
+    assert read_records(tmp_path, 2) == expected[:2]
+    compact(tmp_path)
+    assert read_records(tmp_path) == expected
+    with gzip.open(records_path(tmp_path), "rt") as fh:  # plain gzip'd JSON lines for any tool
+        assert [json.loads(line) for line in fh] == expected
+
+
+def test_loose_json_records_of_earlier_runs_are_moved_into_the_file(card_path, sbc_ok, tmp_path):
+    """A run folder of an earlier version (``sims/sim_*.json``) continues: its records move into
+    ``records.jsonl.gz`` unchanged, and the report from them is the same."""
+    out_pool, s_pool = sbc_ok
+    out = tmp_path / "legacy"
+    out.mkdir()
+    shutil.copy(out_pool / "run.json", out / "run.json")
+    for r in read_records(out_pool):
+        write_json_atomic(out / "sims" / f"sim_{r['index']:05d}.json", r)
+    s = run_calibration(card_path, N_SIMS, out, seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False)
+    assert s["n_new"] == 0 and not (out / "sims").exists()
+    assert read_records(out) == read_records(out_pool)
+    assert s["parameters"] == s_pool["parameters"]
+    assert (out / "ranks.csv").read_text() == (out_pool / "ranks.csv").read_text()
 
 
 # -- crashes are recorded, not fatal ----------------------------------------------------
 def test_a_crashing_simulation_is_recorded(card_path, tmp_path, monkeypatch):
-    from vida_bayes.fit import run as fit_run
-
     def boom(*a, **k):
         raise RuntimeError("synthetic crash in the fit")
 
-    monkeypatch.setattr(fit_run, "fit_signal", boom)
+    monkeypatch.setattr(calibration_sim, "fit_signal", boom)
     out = tmp_path / "crash"
     s = run_calibration(card_path, 2, out, seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False)
     assert s["n_simulations"] == 2 and s["n_failed"] == 2
-    rec = json.loads((out / "sims" / "sim_00001.json").read_text())
+    rec = read_records(out)[1]
     assert rec["status"] == "failed" and rec["seed"] == [SEED, 1]
     assert "synthetic crash in the fit" in rec["error"] and "Traceback" in rec["error"]
     assert "SeedSequence([11, 1])" in (out / "index.html").read_text()
@@ -300,13 +370,13 @@ def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_pat
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=interactive_signals)
     try:
         deadline = time.time() + 120
-        while time.time() < deadline and len(list((out / "sims").glob("sim_*.json"))) < 2:
+        while time.time() < deadline and len(read_records(out)) < 2:
             time.sleep(0.2)
         assert proc.poll() is None, "the run ended before it could be interrupted"
         with open(f"/proc/{proc.pid}/status") as fh:  # for the message below: ignored / blocked signals
             masks = [line.strip() for line in fh if line.startswith(("SigIgn", "SigBlk", "SigCgt"))]
         if jobs == 1:  # into the middle of the next fit, where the sampler spends its time
-            time.sleep(0.5 * np.median([json.loads(p.read_text())["elapsed_s"] for p in (out / "sims").glob("sim_*.json")]))
+            time.sleep(0.5 * np.median([r["elapsed_s"] for r in read_records(out)]))
         proc.send_signal(getattr(signal, signame))
         t0 = time.time()
         until_two_records = t0 - started
@@ -325,7 +395,7 @@ def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_pat
             proc.kill()
     assert proc.returncode == 130, (err, masks)
     assert "interrupted" in err and "Traceback" not in err and "emcee" not in out_text + err, (out_text, err)
-    kept = sorted((out / "sims").glob("sim_*.json"))
+    kept = read_records(out)
     # at once: measured 4-8 s with the cores shared by two other fits (starting and finishing two
     # simulations took 9-20 s there). On a machine loaded further both grow, hence the second bound.
     assert stopped_in < max(10.0, until_two_records), (stopped_in, until_two_records)
@@ -336,7 +406,7 @@ def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_pat
     children = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
     assert not children
     # rerunning continues: the kept records are not recomputed, only the gaps the pool left below them
-    done = sorted(int(p.stem.split("_")[1]) for p in kept)
+    done = [r["index"] for r in kept]
     s = run_calibration(card_path, done[-1] + 1, out, seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False)
     assert s["n_new"] == done[-1] + 1 - len(done)
     assert not [p for p in out.rglob("*") if ".tmp" in p.name]
@@ -347,14 +417,11 @@ def test_a_stop_request_ends_the_run_after_the_simulation_in_progress(card_path,
     True after a finished simulation stops the run there, as Ctrl-C does (records kept, report written)."""
     out_pool, _ = sbc_ok
     out = tmp_path / "stopped"
-    (out / "sims").mkdir(parents=True)
-    shutil.copy(out_pool / "run.json", out / "run.json")
-    for i in (0, 1):
-        shutil.copy(out_pool / "sims" / f"sim_{i:05d}.json", out / "sims")
+    _stopped_run(out_pool, out, 2)
     with pytest.raises(KeyboardInterrupt):
         run_calibration(card_path, 5, out, seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False,
                         should_stop=lambda: True)
-    assert sorted(p.name for p in (out / "sims").glob("sim_*.json")) == [f"sim_{i:05d}.json" for i in range(3)]
+    assert _indices(out) == [0, 1, 2]
     assert json.loads((out / "summary.json").read_text())["n_simulations"] == 3
     assert json.loads((out / "history.json").read_text())[-1]["this_invocation"]["interrupted"] is True
 
@@ -363,8 +430,8 @@ def test_a_stop_request_ends_the_run_after_the_simulation_in_progress(card_path,
 def test_phenomenon_cards_draw_their_own_parameters_and_force(name):
     """A phenomenon card's calibration draws the hull / sea / wind parameters too, and forces the
     oscillator with the spectrum the model implies at the draw (knots times the phenomenon's gain)."""
-    from vida_bayes.calibration._sim import card_parameter_names
-    from vida_bayes.simulate._card import calibration_rest, prior_model, truth_from_prior
+    from vida_bayes.calibration import card_parameter_names
+    from vida_bayes.simulate import calibration_rest, prior_model, truth_from_prior
 
     card = load_card(name)
     duration, fps = 180.0, 10.0
@@ -428,7 +495,7 @@ def test_sandwich_card_records_the_unadjusted_ranks_too(tmp_path):
     assert s["unadjusted"]["n_simulations"] == 2
     assert set(s["unadjusted"]["parameters"]) == set(s["parameters"])
     wide = []
-    for rec in (json.loads(f.read_text()) for f in sorted((tmp_path / "out" / "sims").glob("sim_*.json"))):
+    for rec in read_records(tmp_path / "out"):
         assert rec["status"] == "ok" and set(rec["unadjusted"]) == set(rec["parameters"])
         assert rec["curvature_ratios"] and min(rec["curvature_ratios"]) >= 1.0
         for name in ("omega0", "gamma"):

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from vida_bayes.demo import covered, format_table, realised_peak_period, truth_table, visible_band_height
-from vida_bayes.demo._render import cantilever_shape, render_boat, render_tree
-from vida_bayes.track import track
+from vida_bayes.demo import cantilever_shape, render_boat, render_tree
+from vida_bayes.track import track_video
 
 
 def test_cantilever_shape_ends():
@@ -27,7 +27,7 @@ def test_tree_render_then_track_recovers_tip(tmp_path):
     tip = render_tree(video, dx, fps=fps, size=(200, 160), base=(80, 190), length=150, blob_radius=30, seed=3)
     assert tip.shape == (t.size, 2)
     np.testing.assert_allclose(tip[:, 0] - tip[0, 0], dx - dx[0])
-    res = track(video, [tuple(tip[0])], patch=31, progress=False, out=tmp_path / "tracks.csv")
+    res = track_video(video, [tuple(tip[0])], patch=31, progress=False, out=tmp_path / "tracks.csv")
     assert res.ok[:, 0].all()
     rms = np.sqrt(np.mean((res.x[:, 0] - tip[:, 0]) ** 2))
     assert rms < 0.1, rms
@@ -42,7 +42,7 @@ def test_boat_render_then_track_recovers_angle(tmp_path):
     video = tmp_path / "boat.avi"
     top, base, truth = render_boat(video, ang, heave, fps=fps, seed=4)
     np.testing.assert_allclose(truth, ang, atol=1e-12)
-    res = track(video, [tuple(top[0]), tuple(base[0])], patch=31, progress=False)
+    res = track_video(video, [tuple(top[0]), tuple(base[0])], patch=31, progress=False)
     assert res.ok.all()
     # 0.1 px at the 190 px mast is 5e-4 rad
     assert np.sqrt(np.mean((res.angle - ang) ** 2)) < 5e-4

@@ -159,7 +159,7 @@ def test_a_held_coordinate_the_fit_does_not_sample_is_a_clear_error(quick_card):
     """A name the card's check could not see (a phenomenon may drop a coordinate when bound): an input error."""
     import dataclasses
 
-    from vida_bayes._errors import VidaInputError
+    from vida_bayes import VidaInputError
     from vida_bayes.fit.model import OscillatorModel
 
     card = dataclasses.replace(quick_card, curvature_adjustment="sandwich", sandwich_conditional_on=("x_rest",))
@@ -183,14 +183,14 @@ def test_screened_staged_search_finds_a_boat_resonance_the_peaks_miss():
     the screened, staged search reaches the truth's log posterior and its resonance."""
     import copy
 
-    from vida_bayes.calibration._sim import simulation_seeds
+    from vida_bayes.calibration import simulation_seeds
     from vida_bayes.cards import load_card
     from vida_bayes.fit import run as fit_run
     from vida_bayes.fit.model import OscillatorModel
     from vida_bayes.fit.paper import paper_estimate
     from vida_bayes.fit.sampler import find_map
     from vida_bayes.simulate import simulate_oscillator
-    from vida_bayes.simulate._card import calibration_rest, truth_from_prior
+    from vida_bayes.simulate import calibration_rest, truth_from_prior
 
     card = load_card("sailboat_pitch")
     sim_rng, fit_seed, _ = simulation_seeds(2025, 55)

@@ -57,10 +57,10 @@ def test_simulated_force_keeps_its_spectrum_between_the_integrator_s_steps(compe
     pre-emphasis the response over 9-15 Hz averaged 0.979 of the continuous-time one (2 % short at the
     frame Nyquist frequency); with it 0.9995, and applied twice 1.021.  200 records x 360 bins: the mean
     has sd 0.4 %."""
-    import vida_bayes.simulate as simulate_module
+    import vida_bayes.integrator as integrator
 
     if not compensated:
-        monkeypatch.setattr(simulate_module, "interpolation_compensated", lambda u: u)
+        monkeypatch.setattr(integrator, "interpolation_compensated", lambda u: u)
     ratio = _high_band_response_ratio()
     if compensated:
         assert abs(ratio - 1.0) < 0.009, ratio
@@ -118,7 +118,7 @@ def test_whittle_loglike_formula():
 
 
 def test_knots_refuse_spacing_finer_than_the_identifiability_rule():
-    from vida_bayes._errors import VidaInputError
+    from vida_bayes import VidaInputError
 
     with pytest.raises(VidaInputError, match="octaves apart"):
         knot_frequencies(1800, 1 / 30, 40, 1 / 3)
@@ -292,10 +292,10 @@ def test_debiased_expectation_models_the_mean_removal_at_the_lowest_bins():
     through the taper's transform)."""
     import copy
 
-    from vida_bayes.calibration._sim import simulation_seeds
+    from vida_bayes.calibration import simulation_seeds
     from vida_bayes.cards import load_card
     from vida_bayes.fit.run import RestSpec
-    from vida_bayes.simulate._card import truth_from_prior
+    from vida_bayes.simulate import truth_from_prior
 
     card = load_card("sailboat_pitch")
     sim_rng, _, _ = simulation_seeds(2025, 12)
@@ -345,11 +345,11 @@ def test_bin_correlation_of_a_boat_matches_simulated_records():
     0.062 at 0.6-1 Hz); and the weights there far below 1, near 1 above 2 Hz."""
     import copy
 
-    from vida_bayes.calibration._sim import simulation_seeds
+    from vida_bayes.calibration import simulation_seeds
     from vida_bayes.cards import load_card
     from vida_bayes.fit.likelihood import bin_correlation_weights
     from vida_bayes.fit.run import RestSpec
-    from vida_bayes.simulate._card import truth_from_prior
+    from vida_bayes.simulate import truth_from_prior
 
     card = load_card("sailboat_pitch")
     sim_rng, _, _ = simulation_seeds(2025, 21)
@@ -377,11 +377,11 @@ def test_weighted_score_variability_is_j_not_h():
     claims, overstates it by 1.4-2.3 there: the reason for the curvature adjustment."""
     import copy
 
-    from vida_bayes.calibration._sim import simulation_seeds
+    from vida_bayes.calibration import simulation_seeds
     from vida_bayes.cards import load_card
     from vida_bayes.fit.likelihood import bin_correlation_weights
     from vida_bayes.fit.run import RestSpec
-    from vida_bayes.simulate._card import truth_from_prior
+    from vida_bayes.simulate import truth_from_prior
 
     card = load_card("sailboat_pitch")
     sim_rng, _, _ = simulation_seeds(2025, 21)

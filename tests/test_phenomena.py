@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vida_bayes._errors import VidaInputError
+from vida_bayes import VidaInputError
 from vida_bayes.cards import card_from_dict, load_card
 from vida_bayes.cli import main
 from vida_bayes.oscillator import C_SHAPE

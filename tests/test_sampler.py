@@ -341,7 +341,7 @@ def test_the_fit_s_sampler_on_the_prior_alone_returns_the_prior_the_calibration_
     knots' steps with the sd ``sample_prior`` draws them with.  A smoothness penalty 1.3 times too stiff fails."""
     from vida_bayes.cards import SamplerSettings, load_card
     from vida_bayes.fit.sampler import run_emcee
-    from vida_bayes.simulate._card import prior_model
+    from vida_bayes.simulate import prior_model
 
     model = prior_model(load_card("generic_oscillator"), 1800, 1 / 30)
     target = _PriorOnly(model, 1.3 if broken else 1.0)

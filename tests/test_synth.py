@@ -162,7 +162,7 @@ def test_shrub_spread_matches_an_independent_integration(tree_fit):
     """Per-frame sd across draws of each tip vs the same wind draws pushed through solve_ivp (RK45)."""
     import xarray as xr
 
-    from vida_bayes.synthesis._card import load_scene_card
+    from vida_bayes.synthesis import load_scene_card
     from vida_bayes.synthesis.scenes import Drive, Shrub
 
     with xr.open_dataset(tree_fit / "phenomenon.nc", engine="h5netcdf") as ds:
@@ -211,7 +211,7 @@ def test_boat_spread_matches_the_frequency_domain_steady_state(wave_fit, tmp_pat
     """Pitch and heave of a boat 20 m down-wave vs H(omega) * FK(omega) * eta(omega) exp(-jkx), per draw."""
     import xarray as xr
 
-    from vida_bayes.synthesis._card import load_scene_card
+    from vida_bayes.synthesis import load_scene_card
     from vida_bayes.synthesis.scenes import Boats, Drive
 
     card = tmp_path / "one.toml"
@@ -250,7 +250,7 @@ def test_snow_follows_the_delayed_wind(tree_fit, tmp_path):
     """With a tiny drag time a flake moves with V(t - (downwind distance)/mean V): frozen turbulence."""
     import xarray as xr
 
-    from vida_bayes.synthesis._card import load_scene_card
+    from vida_bayes.synthesis import load_scene_card
     from vida_bayes.synthesis.scenes import Drive, Snow
 
     card = tmp_path / "fast.toml"
@@ -297,13 +297,13 @@ def test_boats_and_snow_batches(wave_fit, tree_fit, tmp_path, capsys):
 def test_same_seed_same_batch_other_seed_other_draws(tree_fit, tmp_path):
     import xarray as xr
 
-    from vida_bayes.synthesis import synth
+    from vida_bayes.synthesis import synthesize
 
     card = tmp_path / "tiny.toml"
     card.write_text(SMALL + "[scene]\nn_particles = 20\n")
     runs = {}
     for name, seed in (("a", 5), ("b", 5), ("c", 6)):
-        synth(tree_fit, tmp_path / name, scene="snow", draws=4, scene_card=card, seed=seed, fps=2)
+        synthesize(tree_fit, tmp_path / name, scene="snow", draws=4, scene_card=card, seed=seed, fps=2)
         with xr.open_dataset(tmp_path / name / "trajectories.nc", engine="h5netcdf") as ds:
             runs[name] = ds.load()
     assert runs["a"].equals(runs["b"])
@@ -327,10 +327,10 @@ def _video(path, n, fps, size=(160, 120)):
 def test_composited_over_the_source_video(tree_fit, tmp_path):
     import cv2
 
-    from vida_bayes.synthesis import synth
+    from vida_bayes.synthesis import synthesize
 
     src = _video(tmp_path / "src.mp4", 1200, 30.0)
-    s = synth(tree_fit, tmp_path / "out", scene="shrub", draws=2, video=src)
+    s = synthesize(tree_fit, tmp_path / "out", scene="shrub", draws=2, video=src)
     assert s["fps"] == pytest.approx(30.0) and s["frame_size"] == [160, 120] and s["n_frames"] == 1200
     assert _clip(tmp_path / "out" / "draw_1.mp4") == (1200, (160, 120))
     cap = cv2.VideoCapture(str(tmp_path / "out" / "ensemble.mp4"))
@@ -388,7 +388,7 @@ def test_bad_inputs(tree_fit, wave_fit, generic_fit, tmp_path, capsys):
 def test_shipped_cards_document_every_key(name):
     import re
 
-    from vida_bayes.synthesis._card import RENDER_KEYS, load_scene_card
+    from vida_bayes.synthesis import RENDER_KEYS, load_scene_card
     from vida_bayes.synthesis.scenes import SCENES
 
     cls = SCENES[name]

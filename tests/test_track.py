@@ -17,8 +17,8 @@ import pytest
 cv2 = pytest.importorskip("cv2")
 
 from vida_bayes.cli import main  # noqa: E402
-from vida_bayes.track import _synthetic as S  # noqa: E402
-from vida_bayes.track import track  # noqa: E402
+from vida_bayes.track import synthetic as S  # noqa: E402
+from vida_bayes.track import track_video  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 N = 60
@@ -75,7 +75,7 @@ def _rms(a):
 
 def test_subpixel_translation(videos):
     truth = videos["move_truth"]
-    r = track(videos["move"], [truth[0]], patch=41, progress=False)
+    r = track_video(videos["move"], [truth[0]], patch=41, progress=False)
     assert r.ok.all() and len(r.t) == N
     ex, ey = r.x[:, 0] - truth[:, 0], r.y[:, 0] - truth[:, 1]
     # measured about 0.008 / 0.015 px; noise sigma 2, MJPG
@@ -89,7 +89,7 @@ def test_mast_angle_and_sign(videos):
     tops, bases, ang = videos["mast_truth"]
     a0 = ang[0]
     base_pt = bases[0] + 30 * np.array([np.sin(a0), -np.cos(a0)])  # on the mast axis, above the pivot
-    r = track(videos["mast"], [tops[0], base_pt], patch=41, progress=False)
+    r = track_video(videos["mast"], [tops[0], base_pt], patch=41, progress=False)
     assert r.ok.all() and r.angle is not None
     err_deg = np.degrees(r.angle - ang)
     assert _rms(err_deg) < 0.01, _rms(err_deg)  # measured about 0.002 deg for 570 px
@@ -101,7 +101,7 @@ def test_mast_angle_and_sign(videos):
 
 def test_occlusion_flagged_and_recovered(videos, tmp_path):
     truth = videos["occ_truth"]
-    r = track(videos["occ"], [truth[0]], patch=41, progress=False)
+    r = track_video(videos["occ"], [truth[0]], patch=41, progress=False)
     lost = np.flatnonzero(~r.ok[:, 0])
     assert lost.tolist() == list(range(20, 30))
     assert np.isnan(r.x[20:30, 0]).all()  # never filled in
@@ -117,13 +117,13 @@ def test_camera_shake_subtracted(videos):
     truth, cam = videos["shake_truth"], videos["shake_cam"]
     start = truth[0] + cam[0]
     refs = [(40, 40), (280, 40), (40, 200), (280, 200)]
-    r = track(videos["shake"], [start], patch=41, reference=refs, progress=False)
+    r = track_video(videos["shake"], [start], patch=41, reference=refs, progress=False)
     assert r.ok.all()
     # positions relative to the background, in the first frame's coordinates
     want = truth - truth[0] + start
     assert _rms(r.x[:, 0] - want[:, 0]) < 0.05 and _rms(r.y[:, 0] - want[:, 1]) < 0.05
     np.testing.assert_allclose(r.shake - r.shake[0], cam - cam[0], atol=0.1)
-    raw = track(videos["shake"], [start], patch=41, progress=False)
+    raw = track_video(videos["shake"], [start], patch=41, progress=False)
     assert _rms(raw.x[:, 0] - want[:, 0]) > 0.5  # without references the shake stays in
 
 
@@ -167,10 +167,10 @@ def test_preview_only(videos, tmp_path, capsys):
 
 def test_start_end_and_fps(videos):
     truth = videos["move_truth"]
-    r = track(videos["move"], [truth[10]], patch=41, start=10 / FPS, end=29 / FPS, progress=False)
+    r = track_video(videos["move"], [truth[10]], patch=41, start=10 / FPS, end=29 / FPS, progress=False)
     assert len(r.t) == 20 and r.frame[0] == 10 and r.t[0] == pytest.approx(10 / FPS)
     assert _rms(r.x[:, 0] - truth[10:30, 0]) < 0.03
-    r = track(videos["move"], [truth[0]], patch=41, fps=10.0, progress=False)
+    r = track_video(videos["move"], [truth[0]], patch=41, fps=10.0, progress=False)
     np.testing.assert_allclose(r.t, np.arange(N) / 10.0)
 
 
@@ -245,9 +245,9 @@ def test_reference_update_is_careful_and_recorded(tmp_path):
     ang = np.deg2rad(12) * np.arange(n) / (n - 1)
     video = tmp_path / "turn.avi"
     tops, _, _ = S.render_mast(video, ang, shape=(400, 240), base=(120, 380), length=300, width=80)
-    fixed = track(video, [tops[0]], patch=41, min_quality=0.9, progress=False)
+    fixed = track_video(video, [tops[0]], patch=41, min_quality=0.9, progress=False)
     assert (~fixed.ok).sum() > 10 and fixed.reference_updates == []  # off by default: flagged, not followed
-    upd = track(video, [tops[0]], patch=41, min_quality=0.9, update_reference=True, progress=False)
+    upd = track_video(video, [tops[0]], patch=41, min_quality=0.9, update_reference=True, progress=False)
     assert upd.ok.all()
     assert 1 <= len(upd.reference_updates) <= 3
     assert upd.reference_updates[0]["event"] == "reference updated"

@@ -14,7 +14,7 @@ import pytest
 pytest.importorskip("cv2")
 
 from vida_bayes.cli import main  # noqa: E402
-from vida_bayes.track import track  # noqa: E402
+from vida_bayes.track import track_video  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
@@ -27,7 +27,7 @@ def _video(name):
 
 
 def test_pendulum_all_frames_no_loss():
-    r = track(_video("pendulum.mp4"), [(215, 113)], patch=61, progress=False)
+    r = track_video(_video("pendulum.mp4"), [(215, 113)], patch=61, progress=False)
     assert len(r.t) == 1535 and r.n_frames_read == 1535 and not r.partial_decode
     assert r.ok.all(), r.summary()
     x = r.x[:, 0]
@@ -41,7 +41,7 @@ def test_pendulum_all_frames_no_loss():
 
 
 def test_plants_tiny_motion_no_loss():
-    r = track(_video("plants.avi"), [(300, 460), (240, 530), (330, 250)], patch=41, progress=False)
+    r = track_video(_video("plants.avi"), [(300, 460), (240, 530), (330, 250)], patch=41, progress=False)
     assert len(r.t) == 150 and r.ok.all(), r.summary()
     assert np.all(r.quality > 0.9)
     # the motion is tiny: a few pixels at most

@@ -14,7 +14,7 @@ import pytest
 from scipy import integrate
 from scipy.signal.windows import hann
 
-from vida_bayes._errors import VidaInputError
+from vida_bayes import VidaInputError
 from vida_bayes.cards import card_from_dict, load_card
 from vida_bayes.cli import main
 from vida_bayes.fit.model import OscillatorModel

@@ -67,9 +67,14 @@ def _finite_or_none(obj):
     return obj
 
 
+def json_ready(data):
+    """``data`` as plain JSON types: numpy scalars and arrays converted, non-finite floats ``None``."""
+    return _finite_or_none(json.loads(json.dumps(data, default=_json_default)))
+
+
 def write_json_atomic(path: str | os.PathLike, data: dict) -> None:
     """Write ``data`` as indented JSON (non-finite floats become ``null``)."""
-    text = json.dumps(_finite_or_none(json.loads(json.dumps(data, default=_json_default))), indent=2)
+    text = json.dumps(json_ready(data), indent=2)
     write_text_atomic(path, text + "\n")
 
 

@@ -2,7 +2,13 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
+
+from .._errors import VidaInputError
+from .._interrupts import preload
+from ..cards import load_card
+from ._runner import run_calibration
 
 
 def register(sub) -> None:
@@ -28,16 +34,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from .._errors import VidaInputError
-    from ._runner import run_calibration
-
     if args.sims < 1:
         raise VidaInputError(f"--sims must be >= 1, got {args.sims}")
-    import signal
-
-    from .._interrupts import preload
-    from ..cards import load_card
-
     card = load_card(args.model)  # card errors before any work
     preload()
     stop_requested = []

@@ -4,30 +4,32 @@ from __future__ import annotations
 import html
 import json
 import platform
+import subprocess
 from pathlib import Path
 
 import numpy as np
 
+from .. import __version__
 from .._io import atomic_path, write_json_atomic, write_text_atomic
-from ._sim import LEVELS, parameter_names
-from ._stats import acceptance_interval, summarise
+from ..fit.likelihood import SANDWICH_MAX_SPREAD
+from ._records import read_records
+from ._sim import parameter_names
+from ._stats import LEVELS, acceptance_interval, summarise
 
 #: Uniformity p below this is flagged in the report (the issue's criterion).
 P_FLAG = 0.01
 
 
 def versions() -> dict:
-    import arviz
+    """Versions of Python and the libraries the fit's numbers depend on."""
+    import arviz  # heavy (~2 s, as emcee): imported when a report is written, not by the `vida` parser
     import emcee
-    import numpy
     import scipy
-
-    from .. import __version__
 
     return {
         "vida_bayes": __version__,
         "python": platform.python_version(),
-        "numpy": numpy.__version__,
+        "numpy": np.__version__,
         "scipy": scipy.__version__,
         "emcee": emcee.__version__,
         "arviz": arviz.__version__,
@@ -35,8 +37,6 @@ def versions() -> dict:
 
 
 def _git_commit() -> str | None:
-    import subprocess
-
     try:
         root = Path(__file__).resolve().parents[2]
         r = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5)
@@ -57,6 +57,7 @@ def _save(fig, path: Path) -> None:
 
 
 def _plots(out: Path, names, ok, n_rank: int) -> list[str]:
+    # matplotlib, ArviZ and scipy.stats take seconds to import: here, when the figures are drawn
     import matplotlib
 
     matplotlib.use("Agg")
@@ -91,7 +92,7 @@ def _plots(out: Path, names, ok, n_rank: int) -> list[str]:
 
     # ECDF difference with the simultaneous 95 % band (ArviZ's): every parameter has the same number
     # of ranks, so one band serves all panels (computing it per panel was 0.3 s each)
-    from arviz.stats.ecdf_utils import ecdf_confidence_band
+    from arviz.stats.ecdf_utils import ecdf_confidence_band  # with ArviZ above
 
     fig, axes = plt.subplots(rows, cols, figsize=(3.2 * cols, 2.4 * rows), squeeze=False)
     grid = np.linspace(0, 1, 101)[1:-1]
@@ -267,7 +268,7 @@ over-confident, and where <code>vida fit</code> warns.</p>
 {figs}
 <h2>Failed simulations</h2>
 <p>Rerun one with <code>vida_bayes.calibration.run_simulation(card, index, seed, duration, fps)</code>; the full traceback is in
-<code>sims/sim_NNNNN.json</code>. Delete a record to rerun it with <code>vida calibrate</code> on the same <code>--out</code>.</p>
+its record in <code>records.jsonl.gz</code> (one JSON line per simulation: <code>zcat records.jsonl.gz</code>).</p>
 <table><tr><th>index</th><th>seed</th><th>error</th></tr>{fail_rows}</table>
 <h2>Provenance</h2><pre>{prov}</pre>
 </body></html>
@@ -276,10 +277,8 @@ over-confident, and where <code>vida fit</code> warns.</p>
 
 def write_report(out, card, cfg: dict, n_sims: int, provenance: dict) -> dict:
     """Write ``summary.json``, ``ranks.csv``, the PNGs and ``index.html`` from the records in ``out``."""
-    from ._runner import load_records
-
     out = Path(out)
-    records = load_records(out, n_sims)
+    records = read_records(out, n_sims)
     ok = [r for r in records if r["status"] == "ok"]
     # the records name what was ranked (a phenomenon card adds its sampled parameters)
     names = list(ok[0]["parameters"]) if ok else parameter_names(card.n_knots)
@@ -323,8 +322,6 @@ def write_report(out, card, cfg: dict, n_sims: int, provenance: dict) -> dict:
         summary["unadjusted"] = {"n_simulations": len(raw), "parameters": summarise(raw, names)}
     sandwiched = [r["sandwich"] for r in ok if "sandwich" in r]
     if sandwiched:
-        from ..fit.likelihood import SANDWICH_MAX_SPREAD
-
         wide = [int(np.sum(np.asarray(s.get("draws_spread", []), dtype=float) > SANDWICH_MAX_SPREAD)) for s in sandwiched]
         summary["sandwich"] = {
             "n_simulations": len(sandwiched),

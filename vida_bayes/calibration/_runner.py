@@ -4,7 +4,9 @@ Run folder layout (``--out DIR``)::
 
     DIR/run.json            what the run is (card, its checksum, seed, duration, fps): a rerun
                             with other settings is refused
-    DIR/sims/sim_00000.json one small record per finished simulation, written atomically
+    DIR/records.jsonl.gz    one record per finished simulation, appended as each finishes
+                            (see :mod:`._records`; a folder of loose ``sims/*.json`` records
+                            from an earlier version is moved into it on the next run)
     DIR/summary.json, index.html, *.png, ranks.csv   the report (rewritten after every run)
 
 Simulation ``i`` is seeded by ``SeedSequence([seed, i])`` (see :mod:`._sim`), so
@@ -15,13 +17,22 @@ from __future__ import annotations
 
 import hashlib
 import json
+import multiprocessing as mp
 import os
+import signal
 import sys
+import time
+import traceback
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 from .._errors import VidaInputError
 from .._io import write_json_atomic
 from ..cards import Card, load_card
+from ..fit.run import check_record
+from ._records import append_record, compact, has_legacy_records, import_json_records, read_records, records_path
+from ._report import write_report
 from ._sim import N_RANK_DRAWS, run_simulation
 
 #: Format of ``run.json`` and the records.
@@ -38,8 +49,9 @@ def card_checksum(card: Card) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def run_config(card: Card, seed: int, duration: float, fps: float, miscalibrate: float = 1.0) -> dict:
-    cfg = {
+def run_config(card: Card, seed: int, duration: float, fps: float) -> dict:
+    """What identifies a run, as ``run.json`` stores it: a rerun must match it."""
+    return {
         "format_version": FORMAT_VERSION,
         "card": card.name,
         "card_path": str(card.path) if card.path else None,
@@ -49,11 +61,10 @@ def run_config(card: Card, seed: int, duration: float, fps: float, miscalibrate:
         "fps": float(fps),
         "n_rank_draws": N_RANK_DRAWS,
     }
-    if miscalibrate != 1.0:
-        cfg["miscalibrate_noise_variance"] = float(miscalibrate)
-    return cfg
 
 
+#: Keys of ``run.json`` that must match for a rerun to continue a run.  A run made with the test
+#: hook of earlier versions (``miscalibrate_noise_variance`` in its run.json) is not continued.
 _IDENTITY = ("format_version", "card_sha256", "seed", "duration", "fps", "n_rank_draws", "miscalibrate_noise_variance")
 
 
@@ -63,7 +74,7 @@ def check_run_dir(out: Path, cfg: dict) -> None:
     if out.exists() and not out.is_dir():
         raise VidaInputError(f"--out {out} exists and is not a folder")
     if not path.is_file():
-        if (out / "sims").is_dir() and any((out / "sims").glob("sim_*.json")):
+        if records_path(out).is_file() or has_legacy_records(out):
             raise VidaInputError(f"--out {out} holds simulation records but no run.json; use another folder")
         return
     try:
@@ -78,23 +89,6 @@ def check_run_dir(out: Path, cfg: dict) -> None:
         raise VidaInputError(f"--out {out} holds a different calibration run ({shown}); use another folder or the same settings")
 
 
-def record_path(out: Path, index: int) -> Path:
-    return out / "sims" / f"sim_{index:05d}.json"
-
-
-def load_records(out: Path, n_sims: int | None = None) -> list[dict]:
-    """The finished records under ``out/sims`` (index < n_sims if given), in index order."""
-    recs = []
-    for p in sorted((out / "sims").glob("sim_*.json")):
-        try:
-            r = json.loads(p.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError):
-            continue  # an unreadable record is rerun
-        if n_sims is None or r.get("index", n_sims) < n_sims:
-            recs.append(r)
-    return sorted(recs, key=lambda r: r["index"])
-
-
 def default_jobs() -> int:
     try:
         return max(1, len(os.sched_getaffinity(0)))
@@ -103,8 +97,6 @@ def default_jobs() -> int:
 
 
 def _worker_init() -> None:
-    import signal
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops the pool
 
 
@@ -114,9 +106,6 @@ def _iter_serial(tasks):
 
 
 def _new_pool(jobs: int):
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-
     saved = {v: os.environ.get(v) for v in _THREAD_VARS}
     for v in _THREAD_VARS:
         os.environ[v] = "1"
@@ -158,9 +147,6 @@ def _iter_pool(tasks, jobs: int):
     unfinished simulations are submitted again, so only a simulation caught in
     :data:`MAX_POOL_BREAKS` breaks is recorded as failed — not the queue behind it.
     """
-    from concurrent.futures import FIRST_COMPLETED, wait
-    from concurrent.futures.process import BrokenProcessPool
-
     pending = list(tasks)
     breaks: dict = {}
     failed_starts = 0
@@ -209,7 +195,7 @@ def _iter_pool(tasks, jobs: int):
 def connect_dask(address: str, timeout: float = DASK_CONNECT_TIMEOUT_S):
     """A ``dask.distributed.Client`` for ``address``, or a one-line :class:`VidaInputError`."""
     try:
-        from dask.distributed import Client
+        from dask.distributed import Client  # optional, and slow to import: only for --dask
     except ImportError:
         raise VidaInputError("--dask needs dask.distributed: pip install 'dask[distributed]'") from None
     try:
@@ -219,7 +205,7 @@ def connect_dask(address: str, timeout: float = DASK_CONNECT_TIMEOUT_S):
 
 
 def _iter_dask(tasks, client):
-    from dask.distributed import as_completed
+    from dask.distributed import as_completed  # as connect_dask
 
     futures = client.map(run_simulation, *zip(*tasks), pure=False, key=[f"vida-sbc-{t[1]}-{t[2]}" for t in tasks])
     by_key = {f.key: t for f, t in zip(futures, tasks)}
@@ -234,8 +220,6 @@ def _iter_dask(tasks, client):
 
 
 def _crashed(task, exc) -> dict:
-    import traceback
-
     _, index, seed, *_ = task
     return {
         "index": int(index),
@@ -259,7 +243,6 @@ def run_calibration(
     command: list | None = None,
     report: bool = True,
     should_stop=None,
-    _miscalibrate: float = 1.0,
 ) -> dict:
     """Run (or continue) a simulation-based calibration and write its report.
 
@@ -286,8 +269,6 @@ def run_calibration(
     should_stop : callable, optional
         Asked after each finished simulation; ``True`` stops the run as Ctrl-C does
         (the CLI's answer to a signal whose ``KeyboardInterrupt`` a library swallowed).
-    _miscalibrate : float
-        Test hook: the fit's likelihood uses ``_miscalibrate`` × the noise variance.
 
     Returns
     -------
@@ -302,8 +283,6 @@ def run_calibration(
     KeyboardInterrupt
         After Ctrl-C: finished simulations are on disk and the report is written.
     """
-    from ..fit.run import check_record
-
     card = card if isinstance(card, Card) else load_card(card)
     if not isinstance(n_sims, int) or n_sims < 1:
         raise VidaInputError(f"--sims must be an integer >= 1, got {n_sims!r}")
@@ -318,19 +297,21 @@ def run_calibration(
     if jobs is not None and jobs < 1:
         raise VidaInputError(f"--jobs must be >= 1, got {jobs}")
     out = Path(out)
-    cfg = run_config(card, seed, duration, fps, _miscalibrate)
+    cfg = run_config(card, seed, duration, fps)
     check_run_dir(out, cfg)
     own_client = False
     if dask is not None:
         client = connect_dask(dask)
         own_client = True
 
-    (out / "sims").mkdir(parents=True, exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
     if not (out / "run.json").is_file():
         write_json_atomic(out / "run.json", cfg)
-    done = {r["index"] for r in load_records(out, n_sims)}
+    if has_legacy_records(out):
+        import_json_records(out)
+    done = {r["index"] for r in read_records(out, n_sims)}
     todo = [i for i in range(n_sims) if i not in done]
-    tasks = [(card, i, int(seed), float(duration), float(fps), float(_miscalibrate)) for i in todo]
+    tasks = [(card, i, int(seed), float(duration), float(fps)) for i in todo]
     if client is not None:
         executor = f"dask {getattr(client.scheduler, 'address', dask)}"
         it = _iter_dask(tasks, client) if tasks else iter(())
@@ -340,11 +321,9 @@ def run_calibration(
         executor = f"local pool, {jobs} process(es)" if jobs > 1 else "serial (this process)"
         it = _iter_pool(tasks, jobs) if (tasks and jobs > 1) else _iter_serial(tasks)
 
-    import time
-
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # looks for Jupyter (IPython is slow to import): only when a bar is shown
 
         bar = tqdm(total=n_sims, initial=len(done), desc="vida calibrate", unit="sim", file=sys.stderr, dynamic_ncols=True)
     n_new = n_fail = 0
@@ -352,7 +331,7 @@ def run_calibration(
     interrupted = False
     try:
         for rec in it:
-            write_json_atomic(record_path(out, rec["index"]), rec)
+            append_record(out, rec)
             n_new += 1
             n_fail += rec["status"] != "ok"
             if bar is not None:
@@ -370,11 +349,10 @@ def run_calibration(
             it.close()
         if own_client:
             client.close()
+        compact(out)  # one gzip member again: several times smaller than one per record
     wall = time.perf_counter() - t0
     summary = {}
     if report:
-        from ._report import write_report
-
         provenance = {
             "command": " ".join(command) if command else None,
             "executor": executor,

@@ -6,7 +6,7 @@ simulator, the fit, the choice of rank draws), so the record does not depend
 on which process or machine ran it, nor on how many ran beside it.
 
 Steps: draw the sampled parameters from the card's prior
-(:func:`~vida_bayes.simulate._card.truth_from_prior`), simulate with the
+(:func:`~vida_bayes.simulate.truth_from_prior`), simulate with the
 time-domain simulator (not the likelihood run backwards), fit with
 :func:`~vida_bayes.fit.run.fit_signal` exactly as ``vida fit`` does, thin the
 posterior to roughly independent draws (every ``ceil(tau_max / thin)``-th
@@ -15,17 +15,19 @@ among ``L`` of those draws and whether each central interval covers it.
 """
 from __future__ import annotations
 
-import contextlib
 import math
 import time
 import traceback
 
 import numpy as np
 
+from ..fit.run import fit_signal
+from ..integrator import simulate_oscillator
+from ..simulate import calibration_rest, prior_model, truth_from_prior
+from ._stats import LEVELS
+
 #: Number of posterior draws the truth is ranked among (ranks are 0..L).
 N_RANK_DRAWS = 99
-#: Central interval probabilities checked for coverage.
-LEVELS = (0.5, 0.8, 0.9, 0.95)
 #: the unadjusted draws' ranks use ``SeedSequence([seed, index, UNADJUSTED_STREAM])``, apart from the
 #: three streams spawned for the simulator, the fit and the ranks (which stay as they were)
 UNADJUSTED_STREAM = 3
@@ -40,8 +42,6 @@ def parameter_names(n_knots: int, extra_names=()) -> list[str]:
 
 def card_parameter_names(card, duration: float = 60.0, fps: float = 30.0) -> list[str]:
     """:func:`parameter_names` for a card as its calibration fits it (phenomenon bound)."""
-    from ..simulate._card import prior_model
-
     model = prior_model(card, int(round(duration * fps)), 1.0 / fps)
     return parameter_names(model.n_knots, model.names[model.n_base :])
 
@@ -54,37 +54,6 @@ def _flatten(p: dict, n_knots: int, extra_names=()) -> dict:
     for name in extra_names:
         out[name] = np.asarray(p[name], float)
     return out
-
-
-@contextlib.contextmanager
-def _miscalibrated_model(factor: float):
-    """Test hook: make ``fit_signal`` use a likelihood whose noise variance is ``factor`` × the true one.
-
-    Only for proving that calibration detects a broken model (the tests);
-    patches the model class :func:`vida_bayes.fit.run.fit_signal` builds, in
-    this process, for the duration of the block.
-    """
-    if factor == 1.0:
-        yield
-        return
-    from ..fit import run as fit_run
-    from ..fit.model import OscillatorModel
-
-    scale = math.sqrt(factor)
-
-    class _Miscalibrated(OscillatorModel):
-        def log_likelihood(self, theta):
-            theta = np.atleast_2d(theta)
-            return self.kernel.loglike(
-                np.exp(theta[:, 0]), np.exp(theta[:, 1]), scale * np.exp(theta[:, 2]), theta[:, 3 : 3 + self.n_knots]
-            )
-
-    original = fit_run.OscillatorModel
-    fit_run.OscillatorModel = _Miscalibrated
-    try:
-        yield
-    finally:
-        fit_run.OscillatorModel = original
 
 
 def simulation_seeds(seed: int, index: int):
@@ -139,7 +108,7 @@ def ranks_and_coverage(draws: dict, truth: dict, rng: np.random.Generator, n_ran
     return out
 
 
-def run_simulation(card, index: int, seed: int, duration: float, fps: float, miscalibrate: float = 1.0) -> dict:
+def run_simulation(card, index: int, seed: int, duration: float, fps: float) -> dict:
     """Simulate, fit and rank one simulation; never raises (a crash becomes a ``failed`` record).
 
     Parameters
@@ -151,8 +120,6 @@ def run_simulation(card, index: int, seed: int, duration: float, fps: float, mis
         The run's seed; the simulation's randomness is ``SeedSequence([seed, index])``.
     duration, fps : float
         Record length (s) and frame rate (1/s): ``N = round(duration * fps)``.
-    miscalibrate : float
-        Test hook (see :func:`_miscalibrated_model`); 1.0 for a real calibration.
 
     Returns
     -------
@@ -162,16 +129,11 @@ def run_simulation(card, index: int, seed: int, duration: float, fps: float, mis
     t0 = time.perf_counter()
     rec = {"index": int(index), "seed": [int(seed), int(index)], "status": "ok"}
     try:
-        from ..fit.run import fit_signal
-        from ..simulate import simulate_oscillator
-        from ..simulate._card import calibration_rest, truth_from_prior
-
         sim_rng, fit_seed, rank_rng = simulation_seeds(seed, index)
         rec["fit_seed"] = fit_seed
         kwargs, theta_true = truth_from_prior(card, duration, fps, sim_rng)
         sim = simulate_oscillator(duration=duration, fps=fps, rng=sim_rng, **kwargs)
-        with _miscalibrated_model(miscalibrate):
-            fit = fit_signal(sim.y, 1.0 / fps, card, method="bayes", seed=fit_seed, progress=False, rest=calibration_rest(card))
+        fit = fit_signal(sim.y, 1.0 / fps, card, method="bayes", seed=fit_seed, progress=False, rest=calibration_rest(card))
         run = fit.run
         tau_max = float(np.nanmax(run.tau)) if np.all(np.isfinite(run.tau)) else float(run.n_steps) / 10
         step = max(1, int(math.ceil(tau_max / run.thin)))

@@ -6,6 +6,9 @@ import numpy as np
 # scipy.stats is imported inside the functions: it takes ~0.5 s, and every `vida` command
 # (through the parser) imports this module
 
+#: Central interval probabilities checked for coverage.
+LEVELS = (0.5, 0.8, 0.9, 0.95)
+
 
 def uniformity_test(pit) -> dict:
     """Test that randomised PIT values are Uniform(0, 1).
@@ -119,8 +122,6 @@ def rank_shape(pit) -> str:
 
 def summarise(records: list[dict], names: list[str]) -> dict:
     """Per-parameter uniformity and coverage from the ``ok`` simulation records."""
-    from ._sim import LEVELS
-
     ok = [r for r in records if r.get("status") == "ok"]
     out = {}
     for name in names:

@@ -10,12 +10,12 @@ Stages, each timed (wall seconds, in ``demo_summary.json`` and printed):
    a textured branch whose tip moves by ``x - x_rest`` px (bending like the
    cantilever shape ``phi(h)``), and a sailboat whose mast rotates about its
    base by the angle (and heaves with ``eta``).
-3. **track** -- :func:`vida_bayes.track`: one point on the tree's tip blob;
+3. **track** -- :func:`vida_bayes.track_video`: one point on the tree's tip blob;
    two (mast top, then base) on the boat, giving ``angle``.
-4. **fit** -- :func:`vida_bayes.fit.api.fit` with the wind card (rest position
+4. **fit** -- :func:`vida_bayes.fit_tracks` with the wind card (rest position
    known from the render, ``--rest X,0.5``) and the wave card.
-5. **report** -- :func:`vida_bayes.report._build.make_report` for both fits.
-6. **synth** -- :func:`vida_bayes.synthesis._api.synth`: a shrub and a snow
+5. **report** -- :func:`vida_bayes.report.make_report` for both fits.
+6. **synth** -- :func:`vida_bayes.synthesize`: a shrub and a snow
    batch over the tree video, a boats batch over the boat video (8 draws each
    by default).
 
@@ -24,223 +24,22 @@ with the posterior's 90 % interval.  The wave height is compared with the
 truth computed over the band the hull can see (the fit's
 ``visible_band_hz``): outside it the elevation is only its prior.
 """
-from __future__ import annotations
+from ._render import cantilever_shape, render_boat, render_tree
+from ._run import BOAT_DURATION, BOAT_FPS, TREE_DURATION, TREE_FPS, run_demo
+from ._truth import covered, format_table, realised_peak_period, truth_table, visible_band_height
 
-import json
-import time
-from pathlib import Path
-
-import numpy as np
-
-#: Tree record (the card's prior on f0 starts at 0.2 Hz: 8 cycles need >= 40 s).
-TREE_DURATION, TREE_FPS = 60.0, 30.0
-#: Boat record (prior from 0.125 Hz: 8 cycles need >= 64 s); 10 fps keeps N = 1200.
-BOAT_DURATION, BOAT_FPS = 120.0, 10.0
-#: Heave of the rendered boat, px per metre of wave elevation.
-HEAVE_PX_PER_M = 8.0
-TREE_PATCH, BOAT_PATCH = 41, 31
-
-
-def visible_band_height(eta, dt, band_hz) -> float:
-    """Significant height ``4 std`` of ``eta`` restricted to frequencies in ``band_hz`` (m)."""
-    eta = np.asarray(eta, dtype=float)
-    n = eta.size
-    E = np.fft.rfft(eta - eta.mean())
-    f = np.fft.rfftfreq(n, dt)
-    lo, hi = band_hz
-    E[(f < lo) | (f > hi)] = 0
-    return float(4 * np.fft.irfft(E, n=n).std())
-
-
-def truth_table(tree_rec, tree_summary, boat_rec, boat_summary, boat_dt) -> list[dict]:
-    """Rows ``{case, name, truth, q05, q50, q95, note}`` for the printed table."""
-    rows = []
-
-    def add(case, name, truth, summary, note=""):
-        s = summary["parameters"][name]
-        rows.append({"case": case, "name": name, "truth": float(truth), "q05": s["q05"], "q50": s["q50"],
-                     "q95": s["q95"], "note": note})
-
-    for name in ("f0", "zeta", "wind_mean_speed"):
-        add("tree", name, tree_rec.params[name], tree_summary)
-    for name in ("f0", "zeta"):
-        add("boat", name, boat_rec.params[name], boat_summary)
-    band = boat_summary["phenomenon"]["visible_band_hz"]
-    hs_vis = visible_band_height(boat_rec.extra["eta"], boat_dt, band)
-    add("boat", "wave_height_significant", hs_vis, boat_summary,
-        f"truth over the hull's visible band {band[0]:.3g}-{band[1]:.3g} Hz "
-        f"(all frequencies: {boat_rec.params['wave_height_significant']:.3g} m; the hull cannot see the rest)")
-    tp_real = realised_peak_period(boat_rec.extra["eta"], boat_dt, band)
-    add("boat", "wave_period_peak", tp_real, boat_summary,
-        f"truth: the peak period of this record's true elevation over the visible band, picked like the fit "
-        f"picks it (the smooth peak of the 5-bin running mean, bin width {1 / (len(boat_rec.extra['eta']) * boat_dt):.3g} Hz)")
-    if "jonswap_tp" in boat_summary["parameters"] and "jonswap_tp" in boat_rec.params:
-        add("boat", "jonswap_tp", boat_rec.params["jonswap_tp"], boat_summary,
-            "the sea state's peak period: the JONSWAP spectrum the record was drawn from")
-    return rows
-
-
-def realised_peak_period(eta, dt, band_hz) -> float:
-    """Peak period (s) of ``eta``'s periodogram over ``band_hz``, picked as the waves card picks it."""
-    from ..phenomena.waves import smooth_peak_period
-
-    eta = np.asarray(eta, dtype=float)
-    E = np.fft.rfft(eta - eta.mean())
-    f = np.fft.rfftfreq(eta.size, dt)
-    E[(f < band_hz[0]) | (f > band_hz[1])] = 0
-    return float(smooth_peak_period(np.abs(E[1:]) ** 2, f[1:]))
-
-
-def covered(row) -> bool:
-    return row["q05"] <= row["truth"] <= row["q95"]
-
-
-def format_table(rows) -> str:
-    """The truth against the 90 % credible interval, one line per quantity (notes below)."""
-    lines = [f"  {'case':<5} {'quantity':<24} {'truth':>10} {'q05':>10} {'q50':>10} {'q95':>10}  in 90%"]
-    notes = []
-    for r in rows:
-        mark = "yes" if covered(r) else "NO"
-        star = ""
-        if r.get("note"):
-            notes.append(r["note"])
-            star = f" [{len(notes)}]"
-        lines.append(f"  {r['case']:<5} {r['name']:<24} {r['truth']:10.4g} {r['q05']:10.4g} {r['q50']:10.4g} "
-                     f"{r['q95']:10.4g}  {mark}{star}")
-    for i, n in enumerate(notes, 1):
-        lines.append(f"  [{i}] {n}")
-    return "\n".join(lines)
-
-
-class _Stages:
-    def __init__(self, log):
-        self.times = {}
-        self.log = log
-
-    def __call__(self, name):
-        stages = self
-
-        class _T:
-            def __enter__(self):
-                self.t0 = time.perf_counter()
-                stages.log(f"[{name}] ...")
-
-            def __exit__(self, *exc):
-                dt = time.perf_counter() - self.t0
-                stages.times[name] = dt
-                if exc[0] is None:
-                    stages.log(f"[{name}] done in {dt:.1f} s")
-
-        return _T()
-
-
-def run_demo(out="demo_output", seed: int = 0, progress: bool = False, command=None, draws: int = 8,
-             log=print) -> dict:
-    """Run the whole demo into ``out``; returns ``{"rows", "times", "paths", "summaries"}``."""
-    from ..cards import load_card
-    from ..fit.api import fit
-    from ..report._build import make_report
-    from ..synthesis._api import synth
-    from ..track import track
-    from ._render import render_boat, render_tree
-
-    out = Path(out)
-    tree_dir, boat_dir = out / "tree", out / "boat"
-    tree_dir.mkdir(parents=True, exist_ok=True)
-    boat_dir.mkdir(parents=True, exist_ok=True)
-    stage = _Stages(log)
-    t_all = time.perf_counter()
-    paths = {}
-
-    with stage("truth"):
-        tree_card = load_card("cantilever_tree")
-        tree_rec = tree_card.phenomenon.simulate(tree_card, TREE_DURATION, TREE_FPS, np.random.default_rng([seed, 1]))
-        boat_card = load_card("sailboat_pitch")
-        boat_rec = boat_card.phenomenon.simulate(boat_card, BOAT_DURATION, BOAT_FPS, np.random.default_rng([seed, 2]))
-        x_rest = tree_rec.params["x_rest"]
-        _write_truth(tree_dir / "truth.json", tree_rec, {"wind_speed": tree_rec.extra["wind_speed"]})
-        _write_truth(boat_dir / "truth.json", boat_rec, {"eta": boat_rec.extra["eta"]})
-
-    with stage("render tree"):
-        paths["tree_video"] = tree_dir / "tree.avi"
-        tip = render_tree(paths["tree_video"], tree_rec.x - x_rest, fps=TREE_FPS, seed=seed + 10)
-        tree_rest_img = float(tip[0, 0] - (tree_rec.x[0] - x_rest))  # the tip's image x at zero deflection
-    with stage("render boat"):
-        paths["boat_video"] = boat_dir / "boat.avi"
-        top, base, _ = render_boat(paths["boat_video"], boat_rec.x, HEAVE_PX_PER_M * boat_rec.extra["eta"],
-                                   fps=BOAT_FPS, seed=seed + 20)
-
-    with stage("track tree"):
-        paths["tree_tracks"] = tree_dir / "tracks.csv"
-        tr = track(paths["tree_video"], [tuple(tip[0])], patch=TREE_PATCH, out=paths["tree_tracks"], progress=progress)
-        tree_track_rms = float(np.sqrt(np.nanmean((tr.x[:, 0] - tip[:, 0]) ** 2)))
-    with stage("track boat"):
-        paths["boat_tracks"] = boat_dir / "tracks.csv"
-        tb = track(paths["boat_video"], [tuple(top[0]), tuple(base[0])], patch=BOAT_PATCH, out=paths["boat_tracks"],
-                   progress=progress)
-        boat_track_rms = float(np.sqrt(np.nanmean((tb.angle - boat_rec.x) ** 2)))
-
-    with stage("fit tree"):
-        paths["tree_fit"] = tree_dir / "fit"
-        _, tree_sum = fit(paths["tree_tracks"], paths["tree_fit"], card=tree_card, rest=f"{tree_rest_img:.4f},0.5",
-                          seed=seed, progress=progress, command=command)
-    with stage("fit boat"):
-        paths["boat_fit"] = boat_dir / "fit"
-        _, boat_sum = fit(paths["boat_tracks"], paths["boat_fit"], card=boat_card, signal="angle", seed=seed,
-                          progress=progress, command=command)
-
-    with stage("reports"):
-        paths["tree_report"] = make_report(paths["tree_fit"], tree_dir / "report", command=command)
-        paths["boat_report"] = make_report(paths["boat_fit"], boat_dir / "report", command=command)
-
-    synth_sums = {}
-    for name, fitdir, video, scene in (("shrub", paths["tree_fit"], paths["tree_video"], "shrub"),
-                                       ("snow", paths["tree_fit"], paths["tree_video"], "snow"),
-                                       ("boats", paths["boat_fit"], paths["boat_video"], "boats")):
-        with stage(f"synth {name}"):
-            d = (tree_dir if scene != "boats" else boat_dir) / f"synth_{name}"
-            synth_sums[name] = synth(fitdir, d, scene=scene, draws=draws, video=video, seed=seed,
-                                     progress=progress, command=command)
-            paths[f"synth_{name}"] = d
-            _still(d / "ensemble.mp4", d / "ensemble_still.png", 0.5)
-
-    rows = truth_table(tree_rec, tree_sum, boat_rec, boat_sum, 1.0 / BOAT_FPS)
-    total = time.perf_counter() - t_all
-    result = {
-        "rows": rows,
-        "times": {**stage.times, "total": total},
-        "paths": {k: str(v) for k, v in paths.items()},
-        "tracking": {"tree_tip_x_rms_px": tree_track_rms, "boat_angle_rms_rad": boat_track_rms,
-                     "tree_rest_px": tree_rest_img},
-        "warnings": {"tree_fit": tree_sum.get("warnings", []), "boat_fit": boat_sum.get("warnings", []),
-                     **{f"synth_{k}": v.get("warnings", []) for k, v in synth_sums.items()}},
-        "sampler": {"tree": tree_sum.get("sampler"), "boat": boat_sum.get("sampler")},
-        "seed": seed,
-        "draws": draws,
-    }
-    (out / "demo_summary.json").write_text(json.dumps(result, indent=2, default=float), encoding="utf-8")
-    (out / "truth_vs_posterior.txt").write_text(format_table(rows) + "\n", encoding="utf-8")
-    result["summaries"] = {"tree": tree_sum, "boat": boat_sum, **synth_sums}
-    return result
-
-
-def _write_truth(path: Path, rec, series: dict) -> None:
-    data = {"parameters": {k: float(v) for k, v in rec.params.items()},
-            "t": np.asarray(rec.t).tolist(), "x": np.asarray(rec.x).tolist(),
-            **{k: np.asarray(v).tolist() for k, v in series.items()}}
-    path.write_text(json.dumps(data), encoding="utf-8")
-
-
-def _still(video: Path, png: Path, where: float) -> None:
-    """Save the frame at fraction ``where`` of ``video`` as a PNG (a look without a video player)."""
-    import cv2
-
-    cap = cv2.VideoCapture(str(video))
-    try:
-        n = int(cap.get(cv2.CAP_PROP_FRAME_COUNT))
-        cap.set(cv2.CAP_PROP_POS_FRAMES, max(0, int(n * where)))
-        ok, frame = cap.read()
-    finally:
-        cap.release()
-    if ok:
-        cv2.imwrite(str(png), frame)
+__all__ = [
+    "BOAT_DURATION",
+    "BOAT_FPS",
+    "TREE_DURATION",
+    "TREE_FPS",
+    "cantilever_shape",
+    "covered",
+    "format_table",
+    "realised_peak_period",
+    "render_boat",
+    "render_tree",
+    "run_demo",
+    "truth_table",
+    "visible_band_height",
+]

@@ -3,6 +3,11 @@ from __future__ import annotations
 
 import sys
 
+from .._errors import VidaInputError
+from .._interrupts import preload
+from ._run import run_demo
+from ._truth import format_table
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -22,13 +27,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from .._errors import VidaInputError
-    from . import format_table, run_demo
-
     if args.draws < 1:
         raise VidaInputError("--draws must be >= 1")
-    from .._interrupts import preload
-
     preload()  # Ctrl-C then never lands inside an import the fits would make
     print("vida demo: rendering two synthetic videos with known truth, then track -> fit -> report -> synth",
           flush=True)

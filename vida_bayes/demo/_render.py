@@ -3,7 +3,7 @@
 Both are streamed frame by frame to ``cv2.VideoWriter`` (MJPG in an AVI:
 JPEG per frame, decodable everywhere OpenCV is), BGR, with mild Gaussian
 sensor noise.  Textures are band-limited random fields
-(:func:`vida_bayes.track._synthetic.texture`), so the sub-pixel motions
+(:func:`vida_bayes.track.synthetic.texture`), so the sub-pixel motions
 below are rendered without aliasing.
 
 Tree (:func:`render_tree`)
@@ -34,6 +34,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..track.synthetic import Writer, texture
+
 
 def cantilever_shape(h, length):
     """``phi(h) = (h/l)^2 (6 - 4h/l + (h/l)^2)/3``, zero at the base, one at the tip."""
@@ -43,9 +45,7 @@ def cantilever_shape(h, length):
 
 def _tex(shape, rng, scales, contrast, mean, aniso=None):
     """Band-limited texture; ``aniso=(sy, sx)`` adds a directional blur (streaks)."""
-    import cv2
-
-    from ..track._synthetic import texture
+    import cv2  # heavy: imported only when a clip is rendered
 
     t = texture(shape, rng, scales=scales, contrast=contrast, mean=mean)
     if aniso is not None:
@@ -89,9 +89,7 @@ def render_tree(path, tip_dx, *, fps=30.0, size=(480, 480), base=(240, 462), len
     ``size`` is (height, width); ``base`` the branch's foot (x, y); the tip's
     rest position is ``(base_x, base_y - length)``.
     """
-    import cv2
-
-    from ..track._synthetic import Writer
+    import cv2  # heavy: imported only when a clip is rendered
 
     rng = np.random.default_rng(seed)
     tip_dx = np.asarray(tip_dx, dtype=float)
@@ -198,9 +196,7 @@ def render_boat(path, angle, heave_px, *, fps=10.0, size=(360, 480), pivot=(240,
     ``size`` is (height, width).  ``pivot`` is the deck centre at rest (the
     base target), ``mast_length`` the pivot-to-top-target distance, px.
     """
-    import cv2
-
-    from ..track._synthetic import Writer
+    import cv2  # heavy: imported only when a clip is rendered
 
     rng = np.random.default_rng(seed)
     angle = np.asarray(angle, dtype=float)

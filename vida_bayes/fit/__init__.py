@@ -6,13 +6,9 @@
 * :mod:`.force` — exact posterior draws of the force (Wiener conditional).
 * :mod:`.results`, :mod:`.api` — the fit folder and ``vida fit``.
 """
-from .api import fit
+from .api import fit_tracks
 from .force import force_draws
 from .paper import paper_estimate
 from .run import FitResult, fit_signal
 
-__all__ = ["fit", "fit_signal", "force_draws", "paper_estimate", "FitResult"]
-
-from .._callable import make_callable  # noqa: E402
-
-make_callable(__name__, "fit")
+__all__ = ["fit_tracks", "fit_signal", "force_draws", "paper_estimate", "FitResult"]

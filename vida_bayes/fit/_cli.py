@@ -40,7 +40,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..cards import load_card
-    from .api import fit
+    from .api import fit_tracks
 
     card = load_card(args.model)  # card errors before any work
     if args.method != "paper":
@@ -49,7 +49,7 @@ def run(args) -> int:
         preload()  # Ctrl-C then never lands inside an import the sampler would make
     f0_range = _pair(args.f0_range, "--f0-range") if args.f0_range else None
     reference = _pair(args.reference_wind, "--reference-wind") if args.reference_wind else None
-    result, summary = fit(
+    result, summary = fit_tracks(
         args.tracks,
         out=args.out,
         card=card,

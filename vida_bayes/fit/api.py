@@ -178,7 +178,7 @@ def write_phenomenon(result: FitResult, path, idx, theta, force, t, seed: int = 
     return info, params
 
 
-def fit(
+def fit_tracks(
     tracks,
     out=None,
     *,

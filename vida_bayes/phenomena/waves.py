@@ -432,8 +432,7 @@ class WavePhenomenon(Phenomenon):
         (``4 std`` of the whole record) and ``wave_period_peak``
         (:func:`smooth_peak_period` of the record over the band the true hull sees).
         """
-        from ..simulate import simulate_oscillator
-        from ..simulate._card import truth_from_card
+        from ..integrator import simulate_oscillator, truth_from_card
 
         args = truth_from_card(card)
         draw = (lambda key: float(np.exp(self.priors[key].sample(rng)))) if from_prior else self.median

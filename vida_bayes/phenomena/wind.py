@@ -576,8 +576,7 @@ class WindPhenomenon(Phenomenon):
         With ``from_prior`` the wind scale ``kappa`` (and, for the von Kármán
         card, ``V̄``, ``I`` and ``L``) are drawn from the card's priors.
         """
-        from ..simulate import simulate_oscillator
-        from ..simulate._card import truth_from_card
+        from ..integrator import simulate_oscillator, truth_from_card
 
         sim = self.sim
         for key in ("mean_speed", "turbulence_intensity", "length_scale"):

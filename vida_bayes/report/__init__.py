@@ -9,5 +9,7 @@ matplotlib and ArviZ are imported only when a report is made.
 from __future__ import annotations
 
 from ._build import make_report
+from ._context import ReportContext, load_context
+from ._section import Section, register_phenomenon
 
-__all__ = ["make_report"]
+__all__ = ["ReportContext", "Section", "load_context", "make_report", "register_phenomenon"]

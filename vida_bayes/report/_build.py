@@ -1,12 +1,17 @@
 """``make_report``: a fit folder in, ``index.html`` plus figures out."""
 from __future__ import annotations
 
+import datetime as dt
 import shutil
 import time
 import warnings as _warnings
 from pathlib import Path
 
+from .. import __version__
 from .._errors import VidaInputError
+from .._io import staged_output_dir
+from . import sections as SEC
+from ._context import load_context
 
 #: Folder (inside the output) the figures go to.
 FIG_DIR = "figures"
@@ -29,11 +34,6 @@ def make_report(fit_dir, out, command=None) -> Path:
         Not a fit folder, another tool's or a newer format, or the tracks file
         the fit read is gone.
     """
-    from .. import __version__
-    from .._io import staged_output_dir
-    from . import sections as SEC
-    from ._context import load_context
-
     out = Path(out)
     fit_dir = Path(fit_dir)
     if out.resolve() == fit_dir.resolve():
@@ -53,9 +53,7 @@ def make_report(fit_dir, out, command=None) -> Path:
 
 
 def _render(ctx, sections, warnings, version, command, elapsed) -> str:
-    import datetime as dt
-
-    import jinja2
+    import jinja2  # imported when a page is rendered, not by the `vida` parser
 
     env = jinja2.Environment(
         loader=jinja2.PackageLoader("vida_bayes.report", "templates"),

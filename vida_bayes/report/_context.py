@@ -16,6 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import VidaInputError
+from .._io import sha256_file
+from ..fit.load import load_fit
+from ..tracks_io import read_signal, read_table
 
 #: Posterior draws used to draw bands of spectra (the force bands use the fit's force draws).
 N_BAND_DRAWS = 200
@@ -78,8 +81,6 @@ class ReportContext:
 
 
 def _read_csv(path: Path) -> dict:
-    from ..tracks_io import read_table
-
     if not path.is_file():
         raise VidaInputError(f"'{path}' is missing from the fit folder; rerun 'vida fit'")
     table = read_table(path)
@@ -107,10 +108,6 @@ def load_context(fit_dir, figdir: Path, n_band_draws: int = N_BAND_DRAWS, seed: 
         Not a fit folder, another tool's or a newer format, or the tracks file
         the fit read no longer exists.
     """
-    from .._io import sha256_file
-    from ..fit.load import load_fit
-    from ..tracks_io import read_signal
-
     fit = load_fit(fit_dir)
     summary = fit.summary
     method = summary.get("method")

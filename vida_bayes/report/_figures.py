@@ -5,11 +5,19 @@ Hz, the paper-convention DFT ``Y(nu) = (1/N) sum y e^{-j 2 pi nu tau / N}``,
 periodograms ``|Y(nu)|²`` in signal units², one-sided PSDs in
 (signal/s²)²/Hz.  Bands are the 5–95 % (light) and 25–75 % (dark) pointwise
 quantiles over posterior draws, with the median as a line.
+
+ArviZ, matplotlib and OpenCV are imported inside the functions that draw:
+they take seconds to import, and ``vida`` imports this package to build its
+parser.
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
+from ..fit.force import snr_ratio, wiener_terms
+from ..tracks_io import read_table
 from . import _style as S
 
 
@@ -84,8 +92,6 @@ def first_frame_figure(ctx) -> dict | None:
 
 
 def _tracks_table(ctx) -> dict:
-    from ..tracks_io import read_table
-
     try:
         return read_table(ctx.summary["input"]["path"])
     except Exception:  # the figure only decorates; the signal was already read
@@ -93,8 +99,6 @@ def _tracks_table(ctx) -> dict:
 
 
 def _short(path) -> str:
-    from pathlib import Path
-
     return Path(str(path)).name
 
 
@@ -221,8 +225,6 @@ def pair_figure(ctx) -> dict:
 
 # -- 4. noise and signal (paper Fig. 5) ---------------------------------------
 def snr_figure(ctx) -> dict:
-    from ..fit.force import snr_ratio, wiener_terms
-
     ps = ctx.paper_spectrum
     paper = ctx.summary["paper"]
     thr = paper.get("snr_threshold", 50.0)

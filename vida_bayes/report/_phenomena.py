@@ -7,11 +7,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .sections import Section, _fig, _interval, fmt, register_phenomenon
+from . import _style as S
+from ._section import Section, figure_entry, fmt, interval_text, register_phenomenon
 
 
 def _dataset(ctx):
-    import xarray as xr
+    import xarray as xr  # heavy (~1 s): imported when a phenomenon section is built
 
     path = ctx.fit.path / ctx.summary["phenomenon"]["file"]
     with xr.open_dataset(path, engine="h5netcdf") as ds:
@@ -19,8 +20,6 @@ def _dataset(ctx):
 
 
 def _series_figure(ctx, t, draws, name, ylabel, title, extra=None):
-    from . import _style as S
-
     rows = 2 if extra is not None else 1
     fig, axes = S.figure(rows, 1, height=3.2 * rows)
     axes = np.atleast_1d(axes)
@@ -51,12 +50,12 @@ def wind_section(ctx) -> Section:
     )
     p = ctx.summary["parameters"]
     reading = [
-        f"The mean wind speed is {_interval(p['wind_mean_speed'])} m/s and the turbulence intensity "
-        f"{_interval(p['wind_turbulence_intensity'])}.",
+        f"The mean wind speed is {interval_text(p['wind_mean_speed'])} m/s and the turbulence intensity "
+        f"{interval_text(p['wind_turbulence_intensity'])}.",
         "Most of the spread in m/s comes from the wind scale κ (drag, branch size, wood, pixel scale: the card's priors); "
         "the lower panel's shape of the gusts is known much better.",
     ]
-    return Section("phenomenon", "The wind", reading, [_fig(fig, "wind speed bands")])
+    return Section("phenomenon", "The wind", reading, [figure_entry(fig, "wind speed bands")])
 
 
 @register_phenomenon("waves")
@@ -68,9 +67,9 @@ def waves_section(ctx) -> Section:
     p = ctx.summary["parameters"]
     band = ctx.summary["phenomenon"].get("visible_band_hz", [float("nan")] * 2)
     reading = [
-        f"The significant wave height is {_interval(p['wave_height_significant'])} m, the peak period "
-        f"{_interval(p['wave_period_peak'])} s and the wavelength {_interval(p['wave_length_peak'])} m.",
+        f"The significant wave height is {interval_text(p['wave_height_significant'])} m, the peak period "
+        f"{interval_text(p['wave_period_peak'])} s and the wavelength {interval_text(p['wave_length_peak'])} m.",
         f"These hold for the waves the hull responds to ({fmt(band[0], 3)}–{fmt(band[1], 3)} Hz); "
         "longer swell barely moves a small boat, so there the elevation is only its prior.",
     ]
-    return Section("phenomenon", "The waves", reading, [_fig(fig, "wave elevation bands")])
+    return Section("phenomenon", "The waves", reading, [figure_entry(fig, "wave elevation bands")])

@@ -6,7 +6,10 @@ never when the command line starts.
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
+
+import numpy as np
 
 #: Colours: data, posterior band/median, paper, noise, warnings.
 DATA = "#333333"
@@ -76,8 +79,6 @@ def save(fig, folder: Path, name: str, svg: bool = False) -> dict:
 
 def band(ax, x, draws, color, label=None, q=(5, 95), inner=(25, 75), median=True, lw=1.4, zorder=3):
     """Median line and shaded 90 % (and 50 %) bands of ``draws`` (S, M) along ``x``."""
-    import numpy as np
-
     inn = inner or (25, 75)
     lo, q25, q50, q75, hi = np.percentile(draws, [q[0], inn[0], 50, inn[1], q[1]], axis=0)
     what = "median, 50 and 90 %" if inner and median else ("median and 90 %" if median else "90 %")
@@ -93,8 +94,6 @@ _SUP = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
 
 
 def _decade_label(v, _pos=None) -> str:
-    import math
-
     if v <= 0:
         return ""
     e = math.log10(v)

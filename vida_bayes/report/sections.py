@@ -18,82 +18,25 @@ an unregistered kind a one-line note.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Callable
-
 import numpy as np
 
+from ..fit.results import UNITS, diagnostic_warnings
+from . import _figures as F
+from . import _phenomena  # noqa: F401  (registers the wind and waves sections)
+from ._section import PHENOMENON_SECTIONS, Section, figure_entry, fmt, interval_text, register_phenomenon
 
-@dataclass
-class Section:
-    """One section of the page.
-
-    Attributes
-    ----------
-    id, title : str
-    reading : list of str
-        The two-line plain-language reading shown under the title.
-    figures : list of dict
-        ``{"png", "svg", "alt"}`` (paths relative to ``index.html``).
-    tables : list of dict
-        ``{"caption", "header": [...], "rows": [[cell, ...]], "id"}``; a cell is
-        text or ``{"text", "value"}`` (``value`` goes into ``data-value``).
-    notes : list of str
-    """
-
-    id: str
-    title: str
-    reading: list
-    figures: list = field(default_factory=list)
-    tables: list = field(default_factory=list)
-    notes: list = field(default_factory=list)
-
-
-#: ``summary["phenomenon"]["kind"]`` → section builder.
-PHENOMENON_SECTIONS: dict[str, Callable] = {}
-
-
-def register_phenomenon(kind: str):
-    """Decorator: register ``func(ctx) -> Section`` as the report section for phenomenon ``kind``."""
-
-    def deco(func):
-        PHENOMENON_SECTIONS[kind] = func
-        return func
-
-    return deco
-
-
-def _fig(d, alt):
-    return None if d is None else {**d, "alt": alt}
-
-
-def fmt(v, digits: int = 4) -> str:
-    """A number for the page: ``digits`` significant figures, '–' for missing."""
-    if v is None or (isinstance(v, float) and not np.isfinite(v)):
-        return "–"
-    v = float(v)
-    if v == 0:
-        return "0"
-    if 1e-3 <= abs(v) < 1e5:
-        return f"{v:.{digits}g}"
-    return f"{v:.{digits - 1}e}"
-
-
-def _interval(p):
-    return f"{fmt(p['q50'], 3)} (90 %: {fmt(p['q05'], 3)} – {fmt(p['q95'], 3)})"
+__all__ = ["BUILDERS", "PHENOMENON_SECTIONS", "Section", "fmt", "register_phenomenon"]
 
 
 # -- 1 ------------------------------------------------------------------------
 def input_section(ctx) -> Section:
-    from . import _figures as F
-
     inp = ctx.summary["input"]
     a, b = inp.get("segment", [0, inp.get("n_rows")])
-    figs = [_fig(F.signal_figure(ctx), "tracked signal over time")]
+    figs = [figure_entry(F.signal_figure(ctx), "tracked signal over time")]
     notes = []
     ff = F.first_frame_figure(ctx)
     if ff:
-        figs.append(_fig(ff, "first video frame with the tracked points"))
+        figs.append(figure_entry(ff, "first video frame with the tracked points"))
     elif ctx.sidecar and ctx.sidecar.get("video"):
         notes.append(f"The source video '{ctx.sidecar['video']}' could not be read; its first frame is not shown.")
     n_inv = inp.get("n_invalid", 0)
@@ -108,8 +51,6 @@ def input_section(ctx) -> Section:
 
 # -- 2 ------------------------------------------------------------------------
 def resonance_section(ctx) -> Section:
-    from . import _figures as F
-
     paper = ctx.summary["paper"]
     w_lo, w_hi = paper["half_power_edges"]
     if ctx.bayes:
@@ -117,41 +58,38 @@ def resonance_section(ctx) -> Section:
             f"The peak of the periodogram sits at ω0 ≈ {fmt(paper['omega0'], 4)} rad/s; the model spectrum λ(ω) "
             "(blue band) is the oscillator's response to the force (green) plus the tracking-noise floor (red).",
             f"The paper reads γ off the half-power width, {fmt(w_hi - w_lo, 3)} 1/s (orange); "
-            f"the posterior gives γ = {_interval(ctx.param('gamma'))} 1/s.",
+            f"the posterior gives γ = {interval_text(ctx.param('gamma'))} 1/s.",
         ]
     else:
         reading = [
             f"The periodogram peaks at ω0 = {fmt(paper['omega0'], 4)} rad/s (f0 = {fmt(paper['f0'], 4)} Hz).",
             f"Its half-power width, {fmt(w_hi - w_lo, 3)} rad/s, is the paper's estimate of the damping γ (orange).",
         ]
-    return Section("resonance", "Resonance", reading, [_fig(F.resonance_figure(ctx), "periodogram and model spectrum")])
+    return Section("resonance", "Resonance", reading, [figure_entry(F.resonance_figure(ctx), "periodogram and model spectrum")])
 
 
 # -- 3 ------------------------------------------------------------------------
 def oscillator_section(ctx) -> Section | None:
     if not ctx.bayes:
         return None
-    from . import _figures as F
 
     paper = ctx.summary["paper"]
     cmp_ = ctx.summary.get("comparison", {})
     outside = [k for k in ("omega0", "gamma", "sigma_noise") if cmp_.get(k) and not cmp_[k]["paper_inside_90"]]
     reading = [
-        f"Natural frequency f0 = {_interval(ctx.param('f0'))} Hz, damping ratio ζ = {_interval(ctx.param('zeta'))}, "
-        f"tracking noise σ = {_interval(ctx.param('sigma_noise'))} {ctx.units}.",
+        f"Natural frequency f0 = {interval_text(ctx.param('f0'))} Hz, damping ratio ζ = {interval_text(ctx.param('zeta'))}, "
+        f"tracking noise σ = {interval_text(ctx.param('sigma_noise'))} {ctx.units}.",
         ("The paper's point estimates (dashed orange) fall outside the 90 % interval for "
          + ", ".join(outside) + "." if outside else
          "The paper's point estimates (dashed orange) all lie inside the 90 % intervals."),
     ]
-    figs = [_fig(F.posterior_figure(ctx), "posterior densities"), _fig(F.pair_figure(ctx), "pair plot")]
+    figs = [figure_entry(F.posterior_figure(ctx), "posterior densities"), figure_entry(F.pair_figure(ctx), "pair plot")]
     del paper
     return Section("oscillator", "The oscillator", reading, figs)
 
 
 # -- 4 ------------------------------------------------------------------------
 def snr_section(ctx) -> Section:
-    from . import _figures as F
-
     paper = ctx.summary["paper"]
     reading = [
         ("Where the force's power density (green) stands well above the noise mapped into the force (red), "
@@ -161,13 +99,11 @@ def snr_section(ctx) -> Section:
         f"The paper keeps only bins whose ratio exceeds {fmt(paper.get('snr_threshold', 50), 3)}: here ω/ω0 up to "
         f"{fmt(paper.get('band_over_omega0'), 3)}" + ("; the blue band is the same ratio with its uncertainty." if ctx.bayes else "."),
     ]
-    return Section("snr", "Noise and signal", reading, [_fig(F.snr_figure(ctx), "force and noise PSD and their ratio")])
+    return Section("snr", "Noise and signal", reading, [figure_entry(F.snr_figure(ctx), "force and noise PSD and their ratio")])
 
 
 # -- 5 ------------------------------------------------------------------------
 def force_section(ctx) -> Section:
-    from . import _figures as F
-
     if ctx.bayes:
         n = ctx.summary.get("force_draws", {}).get("n_draws")
         reading = [
@@ -182,7 +118,7 @@ def force_section(ctx) -> Section:
             "bins above the threshold.",
             "It is compared with the scaled displacement (grey): slow force swings drive slow motion.",
         ]
-    return Section("force", "The force", reading, [_fig(F.force_figure(ctx), "force time series")])
+    return Section("force", "The force", reading, [figure_entry(F.force_figure(ctx), "force time series")])
 
 
 # -- 6 ------------------------------------------------------------------------
@@ -200,8 +136,6 @@ def phenomenon_section(ctx) -> Section | None:
 
 # -- 7 ------------------------------------------------------------------------
 def table_section(ctx) -> Section:
-    from ..fit.results import UNITS
-
     params = ctx.summary["parameters"]
     paper = ctx.summary["paper"]
     post = ctx.fit.idata.posterior if ctx.bayes else None
@@ -252,7 +186,6 @@ def table_section(ctx) -> Section:
 def diagnostics_section(ctx) -> Section | None:
     if not ctx.bayes:
         return None
-    from . import _figures as F
 
     smp = ctx.summary["sampler"]
     ok = not diagnostic_problems(ctx)
@@ -262,7 +195,8 @@ def diagnostics_section(ctx) -> Section | None:
         ("All diagnostics pass: the walkers agree (r_hat ≤ 1.01) and every ESS ≥ 400." if ok else
          "Some diagnostics fail: see the warning box at the top of the page."),
     ]
-    figs = [_fig(F.trace_figure(ctx), "trace plots"), _fig(F.rank_figure(ctx), "rank plots"), _fig(F.tau_figure(ctx), "autocorrelation time")]
+    figs = [figure_entry(F.trace_figure(ctx), "trace plots"), figure_entry(F.rank_figure(ctx), "rank plots"),
+            figure_entry(F.tau_figure(ctx), "autocorrelation time")]
     rows = [["walkers", smp["n_walkers"]], ["steps", smp["n_steps"]], ["burn-in", smp["burn_in"]], ["thin", smp["thin"]],
             ["draws kept", smp["n_draws"]], ["acceptance fraction (mean / min)", f"{fmt(smp['acceptance_fraction'], 3)} / {fmt(smp['acceptance_fraction_min'], 3)}"],
             ["max τ (steps)", fmt(smp["tau_max"], 3)], ["chain length / τ", fmt(smp["chain_over_tau"], 3)],
@@ -281,7 +215,6 @@ def diagnostic_problems(ctx) -> list:
     """Messages for failed diagnostics that the fit's own warnings do not already state."""
     if not ctx.bayes:
         return []
-    from ..fit.results import diagnostic_warnings
 
     have = list(ctx.summary.get("warnings") or [])
     out = [w for w in diagnostic_warnings(ctx.summary["parameters"]) if w not in have]
@@ -318,5 +251,3 @@ def provenance_section(ctx) -> Section:
 BUILDERS = (input_section, resonance_section, oscillator_section, snr_section, force_section,
             phenomenon_section, table_section, diagnostics_section, provenance_section)
 
-
-from . import _phenomena  # noqa: E402,F401  (registers the wind and waves sections)

@@ -1,223 +1,31 @@
-"""Time-domain simulation of the forced oscillator (the truth for tests and calibration).
+"""``vida simulate``: a card's oscillator simulated in the time domain (the truth for tests and calibration).
 
-The force is a stationary Gaussian process with a given one-sided PSD
-``G_u(f)`` (signal²/s⁴/Hz) plus a mean, synthesised on a fine time grid
-(``oversample`` steps per frame).  The oscillator
-
-    x'' + gamma x' + omega0² x = u(t)
-
-is integrated by the *exact* discretisation of the linear ODE for a force
-that is linear between fine steps (first-order hold, ``scipy.signal.cont2discrete``),
-after a warm-up long enough for the start-up transient to die out.  The
-displacement is then sampled at the frame times and white tracking noise is
-added.  Nothing here uses the frequency-domain likelihood, so tests of the
-likelihood against this simulator are not circular.
+* :func:`simulate_card` — a card's truth, or a draw from its prior, through the simulator.
+* :func:`write_simulation` — ``tracks.csv``, ``truth.json`` and ``truth_force.csv`` of a simulation.
+* :func:`truth_from_card`, :func:`truth_from_prior`, :func:`prior_model`,
+  :func:`calibration_rest` — the pieces calibration uses to draw a truth and fit it.
+* The simulator itself, :func:`~vida_bayes.integrator.simulate_oscillator`, is
+  core (:mod:`vida_bayes.integrator`); it is re-exported here.
 """
-from __future__ import annotations
+from ..integrator import SimulatedRecord, red_psd, simulate_oscillator, white_psd
+from ._card import (
+    calibration_rest,
+    prior_model,
+    simulate_card,
+    truth_from_card,
+    truth_from_prior,
+    write_simulation,
+)
 
-from dataclasses import dataclass, field
-
-import numpy as np
-from scipy import fft as spfft
-
-from .._errors import VidaInputError
-
-__all__ = ["simulate_oscillator", "SimulatedRecord", "red_psd", "white_psd", "simulate"]
-
-
-def red_psd(level: float, corner_hz: float, slope: float):
-    """``G(f) = level / (1 + (f/corner_hz)²)^(slope/2)``: flat below the corner, ``f^-slope`` above."""
-
-    def psd(f):
-        f = np.asarray(f, dtype=float)
-        return level / (1.0 + (f / corner_hz) ** 2) ** (slope / 2.0)
-
-    return psd
-
-
-def white_psd(level: float):
-    """A flat one-sided PSD ``G(f) = level``."""
-
-    def psd(f):
-        return np.full_like(np.asarray(f, dtype=float), level)
-
-    return psd
-
-
-@dataclass
-class SimulatedRecord:
-    """A simulated tracking record with its truth.
-
-    Attributes
-    ----------
-    t : ndarray
-        Frame times (s), starting at 0.
-    y : ndarray
-        Observed signal: displacement plus white noise (signal units).
-    x : ndarray
-        Noise-free displacement at the frames.
-    u : ndarray
-        The force per unit mass at the frames (signal/s²), mean included.
-    u_bandlimited : ndarray
-        The same force low-passed to the frame Nyquist frequency: what any
-        estimate from frames can recover.
-    params : dict
-        ``omega0``, ``gamma``, ``zeta``, ``f0``, ``sigma_noise``,
-        ``force_mean``, ``x_rest``.
-    """
-
-    t: np.ndarray
-    y: np.ndarray
-    x: np.ndarray
-    u: np.ndarray
-    u_bandlimited: np.ndarray
-    params: dict
-    extra: dict = field(default_factory=dict)
-
-
-def interpolation_compensated(u_fine):
-    """The fine-grid force pre-emphasised for the linear interpolation the ODE applies between its steps.
-
-    The exact first-order-hold discretisation (:func:`_discrete_oscillator`)
-    integrates the force interpolated linearly between grid steps ``h``, whose
-    power spectrum is the grid's times ``sinc⁴(f h)``: with 8 steps per frame
-    2.1 % short at the frame Nyquist frequency and 0.6 % at half of it, where
-    the likelihood models a force of the stated PSD in continuous time.
-    ``u - Δ²u / 12`` has the gain
-    ``1 + (π f h)² / 3 + O((f h)⁴)``, the inverse of ``sinc²`` to that order:
-    the interpolated force then has the grid's spectrum to 0.04 % at the frame
-    Nyquist frequency (8 steps per frame).  The ends repeat their neighbours.
-
-    Parameters
-    ----------
-    u_fine : ndarray, shape (m,)
-        Force on the fine grid (signal/s²).
-    """
-    u = np.asarray(u_fine, dtype=float)
-    if u.size < 3:
-        return u.copy()
-    padded = np.concatenate([u[:1], u, u[-1:]])
-    return u - (padded[2:] - 2.0 * u + padded[:-2]) / 12.0
-
-
-def _discrete_oscillator(omega0: float, gamma: float, h: float):
-    """Numerator and denominator of the exact FOH discretisation (force -> displacement)."""
-    A = np.array([[0.0, 1.0], [-omega0**2, -gamma]])
-    B = np.array([[0.0], [1.0]])
-    C = np.array([[1.0, 0.0]])
-    D = np.array([[0.0]])
-    from scipy import signal as sps  # here, not at import: scipy.signal takes ~0.9 s to import
-
-    Ad, Bd, Cd, Dd, _ = sps.cont2discrete((A, B, C, D), h, method="foh")
-    num, den = sps.ss2tf(Ad, Bd, Cd, Dd)
-    return np.real(num[0]), np.real(den)
-
-
-def simulate_oscillator(
-    omega0: float,
-    gamma: float,
-    force_psd,
-    duration: float,
-    fps: float,
-    sigma_noise: float,
-    force_mean: float = 0.0,
-    x_rest: float = 0.0,
-    oversample: int = 8,
-    rng: np.random.Generator | int | None = None,
-    max_warmup_s: float = 4000.0,
-    force_generator=None,
-) -> SimulatedRecord:
-    """Simulate ``y(t) = x(t) + e(t)`` for a randomly forced oscillator.
-
-    Parameters
-    ----------
-    omega0 : float
-        Natural angular frequency (rad/s).
-    gamma : float
-        Damping coefficient (1/s).
-    force_psd : callable
-        One-sided PSD of the force fluctuation, ``G_u(f)`` with ``f`` in Hz,
-        in (signal/s²)²/Hz.
-    duration : float
-        Record length (s); ``N = round(duration * fps)`` frames.
-    fps : float
-        Frame rate (1/s).
-    sigma_noise : float
-        Standard deviation of the white tracking noise (signal units).
-    force_mean : float
-        Mean force per unit mass ``ū`` (signal/s²); shifts the mean position
-        by ``ū / omega0²``.
-    x_rest : float
-        Rest position (signal units).
-    oversample : int
-        Fine integration steps per frame.
-    rng : Generator or int or None
-        Random source (a seed is turned into ``numpy.random.default_rng(seed)``).
-    force_generator : callable, optional
-        ``(m, h, rng) -> (u_fine, series)``: the force on the fine grid (length
-        ``m``, step ``h``, mean included) and a dict of other fine-grid series
-        (e.g. the wind speed) to sample at the frames into ``extra``.  Replaces
-        ``force_psd`` and ``force_mean``.
-    """
-    if not (omega0 > 0 and gamma > 0 and duration > 0 and fps > 0 and sigma_noise >= 0):
-        raise VidaInputError("simulate: omega0, gamma, duration, fps must be > 0 and sigma_noise >= 0")
-    rng = np.random.default_rng(rng)
-    n = int(round(duration * fps))
-    h = 1.0 / (fps * oversample)
-    n_warm_frames = int(np.ceil(min(max(12.0 / gamma, 20.0 / omega0 * 2 * np.pi), max_warmup_s) * fps))
-    m = (n + n_warm_frames) * oversample
-    m_fft = spfft.next_fast_len(m, real=True)
-    # spectral synthesis of the force on the fine grid: one-sided PSD G -> |coef|^2 = G/(2h)
-    f = np.fft.rfftfreq(m_fft, d=h)
-    series = {}
-    if force_generator is None:
-        w = rng.standard_normal(m_fft)
-        W = np.fft.rfft(w)
-        gain = np.sqrt(np.maximum(force_psd(np.maximum(f, 1e-300)), 0.0) / (2.0 * h))
-        gain[0] = 0.0
-        U = W * gain
-        u_fine = np.fft.irfft(U, n=m_fft)[:m]
-    else:
-        u_fine, series = force_generator(m_fft, h, rng)
-        force_mean = float(np.mean(u_fine))
-        U = np.fft.rfft(u_fine - force_mean)
-        u_fine = u_fine[:m] - force_mean
-    U_bl = U.copy()
-    U_bl[f > 0.5 * fps] = 0.0
-    u_bl_fine = np.fft.irfft(U_bl, n=m_fft)[:m]
-    u_fine = interpolation_compensated(u_fine)
-
-    num, den = _discrete_oscillator(omega0, gamma, h)
-    from scipy import signal as sps
-
-    x_fine = sps.lfilter(num, den, u_fine)
-    start = n_warm_frames * oversample
-    x = x_fine[start::oversample][:n] + x_rest + force_mean / omega0**2
-    u = u_fine[start::oversample][:n] + force_mean
-    u_bl = u_bl_fine[start::oversample][:n] + force_mean
-    y = x + sigma_noise * rng.standard_normal(n)
-    t = np.arange(n) / fps
-    params = {
-        "omega0": float(omega0),
-        "gamma": float(gamma),
-        "zeta": float(gamma / (2 * omega0)),
-        "f0": float(omega0 / (2 * np.pi)),
-        "sigma_noise": float(sigma_noise),
-        "force_mean": float(force_mean),
-        "x_rest": float(x_rest),
-    }
-    extra = {k: np.asarray(v)[start::oversample][:n] for k, v in series.items()}
-    return SimulatedRecord(t=t, y=y, x=x, u=u, u_bandlimited=u_bl, params=params, extra=extra)
-
-
-def __getattr__(name):
-    if name == "simulate":
-        from ._card import simulate
-
-        return simulate
-    raise AttributeError(name)
-
-
-from .._callable import make_callable  # noqa: E402
-
-make_callable(__name__, "simulate")
+__all__ = [
+    "SimulatedRecord",
+    "calibration_rest",
+    "prior_model",
+    "red_psd",
+    "simulate_card",
+    "simulate_oscillator",
+    "truth_from_card",
+    "truth_from_prior",
+    "white_psd",
+    "write_simulation",
+]

@@ -1,53 +1,19 @@
-"""``vida simulate``: a card's truth (or a prior draw) through the time-domain simulator."""
+"""A card's truth (or a draw from its prior) through the time-domain simulator, and the files ``vida simulate`` writes."""
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 import numpy as np
 
 from .._errors import VidaInputError
-from .._io import staged_output_dir, write_json_atomic
+from .._io import staged_output_dir, write_json_atomic, write_text_atomic
 from ..cards import Card, load_card
-from ..tracks_io import write_tracks
-from . import SimulatedRecord, red_psd, simulate_oscillator, white_psd
-
-
-def _psd_from_table(table: dict):
-    kind = table.get("kind", "red")
-    try:
-        if kind == "white":
-            return white_psd(float(table["level"]))
-        if kind == "red":
-            return red_psd(float(table["level"]), float(table["corner_hz"]), float(table["slope"]))
-    except KeyError as exc:
-        raise VidaInputError(f"simulate.force_psd: kind '{kind}' needs key {exc.args[0]!r}") from None
-    raise VidaInputError(f"simulate.force_psd.kind: unknown kind {kind!r} (use 'white' or 'red')")
-
-
-def truth_from_card(card: Card) -> dict:
-    """The ``[simulate]`` table as simulator arguments."""
-    sim = card.simulate
-    for key in ("omega0", "sigma_noise", "force_psd"):
-        if key not in sim:
-            raise VidaInputError(f"card '{card.name}' has no simulate.{key}; add it or use --from-prior")
-    omega0 = float(sim["omega0"])
-    if "gamma" in sim:
-        gamma = float(sim["gamma"])
-    elif "zeta" in sim:
-        gamma = 2 * float(sim["zeta"]) * omega0
-    else:
-        raise VidaInputError(f"card '{card.name}' needs simulate.zeta or simulate.gamma")
-    if omega0 <= 0 or gamma <= 0 or float(sim["sigma_noise"]) < 0:
-        raise VidaInputError("simulate: omega0 and the damping must be > 0, sigma_noise >= 0")
-    return {
-        "omega0": omega0,
-        "gamma": gamma,
-        "sigma_noise": float(sim["sigma_noise"]),
-        "force_psd": _psd_from_table(sim["force_psd"]),
-        "force_mean": float(sim.get("force_mean", 0.0)),
-        "x_rest": float(sim.get("x_rest", 0.0)),
-        "oversample": int(sim.get("oversample", 8)),
-    }
+from ..fit.model import OscillatorModel
+from ..fit.run import RestSpec
+from ..fit.spectrum import interpolation_matrix, knot_psd_function
+from ..integrator import SimulatedRecord, simulate_oscillator, truth_from_card
+from ..tracks_io import format_table, write_tracks
 
 
 def calibration_rest(card: Card):
@@ -56,8 +22,6 @@ def calibration_rest(card: Card):
     The wind card needs the user's rest position (``--rest``); in simulations
     it is known exactly, as a user who measured it would pass ``--rest 0``.
     """
-    from ..fit.run import RestSpec
-
     if card.phenomenon is not None and card.phenomenon.kind == "wind":
         return RestSpec(kind="fixed", value=0.0)
     return RestSpec.from_card(card)
@@ -70,10 +34,6 @@ def prior_model(card: Card, n: int, dt: float):
     check that the tip is downwind of the rest passes); prior draws and the
     names of the sampled coordinates depend only on ``n``, ``dt`` and the card.
     """
-    import copy
-
-    from ..fit.model import OscillatorModel
-
     y = 1.0 + 0.1 * np.sin(np.arange(n))
     phenomenon = None
     if card.phenomenon is not None:
@@ -86,8 +46,6 @@ def _model_force_psd(model, theta):
 
     Held at its Nyquist value above Nyquist, as the likelihood's alias terms assume.
     """
-    from ..fit.spectrum import interpolation_matrix
-
     f_nyq = 0.5 / model.dt
     knots = np.asarray(theta[3 : 3 + model.n_knots], dtype=float)
 
@@ -118,8 +76,6 @@ def truth_from_prior(card: Card, duration: float, fps: float, rng: np.random.Gen
     ``kappa V̄² (1 + I²)``): the fit's own generative model, run in the time
     domain.
     """
-    from ..fit.spectrum import knot_psd_function
-
     n = int(round(duration * fps))
     model = prior_model(card, n, 1.0 / fps)
     theta = model.sample_prior(rng, 1)[0]
@@ -146,7 +102,7 @@ def truth_from_prior(card: Card, duration: float, fps: float, rng: np.random.Gen
     }, theta
 
 
-def simulate(card="generic_oscillator", duration: float = 60.0, fps: float = 30.0, seed: int = 0, from_prior: bool = False):
+def simulate_card(card="generic_oscillator", duration: float = 60.0, fps: float = 30.0, seed: int = 0, from_prior: bool = False):
     """Simulate a card's oscillator: returns ``(SimulatedRecord, theta or None)``."""
     card = card if isinstance(card, Card) else load_card(card)
     if not (duration > 0 and fps > 0):
@@ -169,9 +125,6 @@ def simulate(card="generic_oscillator", duration: float = 60.0, fps: float = 30.
 
 def write_simulation(rec: SimulatedRecord, out, card: Card, seed: int, command=None) -> None:
     """Write ``tracks.csv`` and ``truth.json`` (and ``truth_force.csv``) atomically."""
-    from ..tracks_io import format_table
-    from .._io import write_text_atomic
-
     out = Path(out)
     n = len(rec.t)
     with staged_output_dir(out) as stage:

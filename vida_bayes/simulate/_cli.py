@@ -20,11 +20,12 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    # imported when the command runs: the parser of every `vida` command is built at start-up
     from ..cards import load_card
-    from ._card import simulate, write_simulation
+    from ._card import simulate_card, write_simulation
 
     card = load_card(args.model)
-    rec, _ = simulate(card, args.duration, args.fps, args.seed, from_prior=args.from_prior)
+    rec, _ = simulate_card(card, args.duration, args.fps, args.seed, from_prior=args.from_prior)
     write_simulation(rec, args.out, card, args.seed, command=args._argv)
     p = rec.params
     print(f"simulated {len(rec.t)} samples: f0 = {p['f0']:.4g} Hz, zeta = {p['zeta']:.4g}, sigma_noise = {p['sigma_noise']:.4g}")

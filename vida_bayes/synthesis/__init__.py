@@ -10,10 +10,18 @@ when rendering.
 """
 from __future__ import annotations
 
-from ._api import synth
+from ._api import synthesize
+from ._card import RENDER_KEYS, load_scene_card
+from ._fit import FitInputs, read_fit, select_draws
+from .scenes import SCENES, Drive
 
-__all__ = ["synth"]
-
-from .._callable import make_callable  # noqa: E402
-
-make_callable(__name__, "synth")
+__all__ = [
+    "RENDER_KEYS",
+    "SCENES",
+    "Drive",
+    "FitInputs",
+    "load_scene_card",
+    "read_fit",
+    "select_draws",
+    "synthesize",
+]

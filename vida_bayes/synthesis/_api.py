@@ -156,8 +156,8 @@ def _spread(traj, scene) -> dict:
             "sd_across_draws_max_over_frames": np.max(sd, axis=0).tolist()}
 
 
-def synth(fit_dir, out, *, scene: str = "shrub", draws: int = 20, scene_card=None, video=None, seed: int = 0,
-          fps: float | None = None, progress: bool = False, command=None) -> dict:
+def synthesize(fit_dir, out, *, scene: str = "shrub", draws: int = 20, scene_card=None, video=None, seed: int = 0,
+               fps: float | None = None, progress: bool = False, command=None) -> dict:
     """Drive a synthetic scene with posterior draws of a fit's phenomenon and write the batch.
 
     Parameters

@@ -1,6 +1,8 @@
 """``vida synth``: argument parser and runner."""
 from __future__ import annotations
 
+from ._api import synthesize
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -26,10 +28,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ._api import synth
-
-    s = synth(args.fit_dir, args.out, scene=args.scene, draws=args.draws, scene_card=args.scene_card,
-              video=args.video, seed=args.seed, fps=args.fps, progress=not args.no_progress, command=args._argv)
+    s = synthesize(args.fit_dir, args.out, scene=args.scene, draws=args.draws, scene_card=args.scene_card,
+                   video=args.video, seed=args.seed, fps=args.fps, progress=not args.no_progress, command=args._argv)
     print(f"{s['scene']}: {s['n_draws']} draws x {s['n_frames']} frames at {s['fps']:.4g} fps, "
           f"{s['frame_size'][0]}x{s['frame_size'][1]} px")
     chk = s["fig10_check"]

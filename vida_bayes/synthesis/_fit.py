@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import VidaInputError
+from ..fit.load import read_summary
+from ..tracks_io import read_signal
 
 _FIX = {
     "wind": "fit a tree with a wind card (e.g. 'vida fit TRACKS --model cantilever_tree')",
@@ -52,7 +54,7 @@ class FitInputs:
 
 
 def _open(path: Path):
-    import xarray as xr
+    import xarray as xr  # heavy (~1 s): imported when a fit folder is read, not by the parser
 
     try:
         with xr.open_dataset(path, engine="h5netcdf") as ds:
@@ -65,7 +67,7 @@ def _observed(path: Path, summary: dict, n: int):
     post = path / "posterior.nc"
     if post.is_file():
         try:
-            import arviz as az
+            import arviz as az  # heavy (~2 s), as xarray above
 
             y = np.asarray(az.from_netcdf(str(post)).observed_data["y"].values, dtype=float).ravel()
             if y.size == n:
@@ -76,8 +78,6 @@ def _observed(path: Path, summary: dict, n: int):
     tracks, col = inp.get("path"), inp.get("signal")
     if tracks and col and Path(tracks).is_file():
         try:
-            from ..tracks_io import read_signal
-
             sig = read_signal(tracks, column=col)
             if sig.y.size == n:
                 return np.asarray(sig.y, dtype=float)
@@ -88,8 +88,6 @@ def _observed(path: Path, summary: dict, n: int):
 
 def read_fit(fit_dir, need: str) -> FitInputs:
     """Read and check a fit folder for a scene that needs phenomenon ``need`` ("wind" or "waves")."""
-    from ..fit.load import read_summary
-
     path = Path(fit_dir)
     sfile = path / "summary.json"
     summary = read_summary(path)

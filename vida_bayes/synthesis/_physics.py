@@ -12,7 +12,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..oscillator import C_SHAPE, beam_shape
-from ..simulate import _discrete_oscillator
+from ..phenomena.waves import pressure_attenuation, wavenumber
+from ..integrator import discrete_oscillator
 
 __all__ = [
     "C_SHAPE",
@@ -80,7 +81,7 @@ def sdof_periodic(u, omega0: float, gamma: float, h: float, max_cycles: int = 60
 
     u = np.asarray(u, dtype=float)
     m = u.shape[-1]
-    num, den = _discrete_oscillator(float(omega0), float(gamma), float(h))
+    num, den = discrete_oscillator(float(omega0), float(gamma), float(h))
     cycles = int(np.clip(np.ceil(2 * np.log(1e6) / (gamma * m * h)), 1, max_cycles))
     zi = np.zeros(u.shape[:-1] + (max(len(den), len(num)) - 1,))
     for _ in range(cycles + 1):
@@ -102,8 +103,6 @@ def propagate(eta, dt: float, distance, g: float = G, depth=None):
     ``depth`` m, ``omega² = g k tanh(k depth)``).  Returns the rfft
     coefficients (..., N//2+1) and omega.
     """
-    from ..phenomena.waves import wavenumber
-
     n = np.shape(eta)[-1]
     E = np.fft.rfft(eta, axis=-1)
     omega = 2 * np.pi * np.fft.rfftfreq(n, d=dt)
@@ -141,14 +140,11 @@ def froude_krylov(omega, length, beam, draft, heading_rel, rho: float = 1025.0, 
 
     * heave force ``F/a = rho g e^{-kd} S(k cos b, L) S(k sin b, B)``;
     * pitch moment (bow up positive) ``M_p/a = rho g e^{-kd} P(k cos b, L) S(k sin b, B)``,
-      whose magnitude for head seas is ``rho g B (2/k²)[sin(kL/2) - (kL/2)cos(kL/2)] e^{-kd}``
-      (DESIGN.md);
+      whose magnitude for head seas is ``rho g B (2/k²)[sin(kL/2) - (kL/2)cos(kL/2)] e^{-kd}``;
     * roll moment (+y side up positive) ``M_r/a = rho g e^{-kd} S(k cos b, L) P(k sin b, B)``.
 
     Returns ``(F, M_pitch, M_roll)`` (complex, shape of ``omega``) in N/m and N·m/m.
     """
-    from ..phenomena.waves import pressure_attenuation, wavenumber
-
     k = wavenumber(omega, depth, g)
     kx, ky = k * np.cos(heading_rel), k * np.sin(heading_rel)
     bottom = rho * g * pressure_attenuation(k, draft, depth)

@@ -1,4 +1,4 @@
-"""``vida track``: the command-line face of :func:`vida_bayes.track.track`.
+"""``vida track``: the command-line face of :func:`vida_bayes.track.track_video`.
 
 Kept cheap to import: OpenCV is imported only when the command runs.
 """
@@ -6,6 +6,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+
+from .._errors import VidaInputError
+from ._align import MIN_TEXTURE
+from ._preview import make_preview
+from ._result import sidecar_path
+from ._tracker import track_video
 
 DESCRIPTION = """\
 Track square patches through a video with sub-pixel precision and write the
@@ -73,9 +79,6 @@ def register(subparsers) -> None:
 
 
 def run(args) -> int:
-    from .._errors import VidaInputError
-    from . import make_preview, sidecar_path, track
-
     if not args.point:
         raise VidaInputError("no point to track; give at least one --point X,Y "
                              "(check it with --preview first)")
@@ -85,14 +88,12 @@ def run(args) -> int:
     if args.out is None:
         textures = make_preview(args.video, args.point, patch=args.patch, start=args.start,
                                 reference=args.reference, fps=args.fps, out=args.preview)
-        from ._align import MIN_TEXTURE
-
         print(f"wrote the preview {args.preview}")
         for tx in textures:
             flag = "" if tx["texture"] >= MIN_TEXTURE else f"  <-- too featureless (< {MIN_TEXTURE:g}), would be refused"
             print(f"  {tx['point']} ({tx['x']:g},{tx['y']:g}): texture {tx['texture']:.3g}{flag}")
         return 0
-    res = track(args.video, args.point, patch=args.patch, start=args.start, end=args.end,
+    res = track_video(args.video, args.point, patch=args.patch, start=args.start, end=args.end,
                 reference=args.reference, fps=args.fps, preview=args.preview, out=args.out,
                 strict_decode=args.strict_decode, min_quality=args.min_quality, search=args.search,
                 update_reference=args.update_reference, time_source=args.time_source,
