@@ -18,7 +18,7 @@ def register(sub) -> None:
         description="Draw parameters from the card's prior, simulate in the time domain, fit each simulation as "
         "`vida fit` does, and report the ranks of the truths among posterior draws (uniformity tests, "
         "ECDF plots) and the coverage of central 50/80/90/95 % intervals. Each finished simulation is "
-        "saved under OUT/sims/; rerunning with the same --out continues the run.",
+        "appended to OUT/records.jsonl.gz; rerunning with the same --out continues the run.",
     )
     p.add_argument("--model", required=True, help="model card: a name in models/ or a TOML path")
     p.add_argument("--sims", type=int, required=True, help="number of simulations in the run (>= 1)")

@@ -63,7 +63,7 @@ def _plots(out: Path, names, ok, n_rank: int) -> list[str]:
     matplotlib.use("Agg")
     import arviz as az
     import matplotlib.pyplot as plt
-    from scipy import stats
+    from scipy import stats  # scipy.stats is slow to import: only when a statistic is computed
 
     files = []
     n = len(ok)

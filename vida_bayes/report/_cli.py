@@ -1,6 +1,8 @@
 """``vida report``: the argument parser and its runner."""
 from __future__ import annotations
 
+from ._build import make_report
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -16,8 +18,6 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ._build import make_report
-
     index = make_report(args.fit_dir, args.out, command=getattr(args, "_argv", None))
     print(f"wrote {index}")
     return 0

@@ -49,7 +49,7 @@ def first_frame_figure(ctx) -> dict | None:
     if not video:
         return None
     try:
-        import cv2
+        import cv2  # OpenCV is slow to import: only where frames are read or drawn
     except ImportError:  # optional at use
         return None
     cap = cv2.VideoCapture(str(video))
@@ -190,7 +190,7 @@ def posterior_figure(ctx) -> dict:
         if name in paper:
             ax.axvline(paper[name], color=S.PAPER, lw=1.6, ls="--")
     axes[-1].axis("off")
-    from matplotlib.lines import Line2D
+    from matplotlib.lines import Line2D  # matplotlib is slow to import: only when a figure is drawn
 
     axes[-1].legend(
         handles=[Line2D([], [], color="C0", lw=2, label="posterior density"),

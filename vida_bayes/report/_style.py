@@ -45,7 +45,7 @@ _RC = {
 
 def pyplot():
     """``matplotlib.pyplot`` on the Agg backend, with the report's style applied."""
-    import matplotlib
+    import matplotlib  # matplotlib is slow to import: only when a figure is drawn
 
     matplotlib.use("Agg", force=True)
     import matplotlib.pyplot as plt
@@ -104,7 +104,7 @@ def _decade_label(v, _pos=None) -> str:
 
 def log_axes(ax, which: str = "xy") -> None:
     """Log scale with plain-text decade labels (10⁻³): mathtext labels cost seconds per figure."""
-    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter  # as matplotlib above
 
     for w in which:
         axis = ax.xaxis if w == "x" else ax.yaxis

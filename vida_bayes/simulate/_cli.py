@@ -1,6 +1,9 @@
 """``vida simulate``: argument parser and runner."""
 from __future__ import annotations
 
+from ..cards import load_card
+from ._card import simulate_card, write_simulation
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -20,10 +23,6 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    # imported when the command runs: the parser of every `vida` command is built at start-up
-    from ..cards import load_card
-    from ._card import simulate_card, write_simulation
-
     card = load_card(args.model)
     rec, _ = simulate_card(card, args.duration, args.fps, args.seed, from_prior=args.from_prior)
     write_simulation(rec, args.out, card, args.seed, command=args._argv)

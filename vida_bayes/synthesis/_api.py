@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from tqdm import tqdm
 
 from .. import __version__
 from .._errors import VidaInputError
@@ -21,7 +22,7 @@ _VAR = {"wind": "wind_speed", "waves": "eta"}
 
 def _probe_video(path, fit, fps):
     """Open ``--video`` and check it covers the fit's frames at the fit's rate; returns (w, h, fps, offset, count)."""
-    import cv2
+    import cv2  # OpenCV is slow to import: only where frames are read or drawn
 
     path = Path(path)
     if not path.is_file():
@@ -59,7 +60,7 @@ def _frames(video, offset, n, size, background):
         for _ in range(n):
             yield plain.copy()
         return
-    import cv2
+    import cv2  # OpenCV is slow to import: only where frames are read or drawn
 
     cap = cv2.VideoCapture(str(video))
     try:
@@ -110,8 +111,7 @@ def draw_csv(traj: dict, scene, t_abs, d: int) -> str:
 
 
 def _render(stage: Path, scene, traj, frames, n_frames, fps, size, alpha, label, idx, progress):
-    import cv2
-    from tqdm import tqdm
+    import cv2  # OpenCV is slow to import: only where frames are read or drawn
 
     n_draws = len(idx)
     names = [f"draw_{k}.mp4" for k in range(n_draws)] + ["ensemble.mp4"]

@@ -57,7 +57,7 @@ def fig10_check(fit: FitInputs, idx: np.ndarray) -> dict:
 
 def plot_fig10(check: dict, path, units: str = "px") -> None:
     """Write the Fig. 10 check figure (PNG)."""
-    import matplotlib
+    import matplotlib  # matplotlib is slow to import: only when a figure is drawn
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -52,7 +52,7 @@ def texture_measure(patch: np.ndarray) -> float:
     translation precision of the alignment scales as
     ``sigma_noise / sqrt(n_pixels * lambda_min)``.
     """
-    import cv2
+    import cv2  # OpenCV is slow to import: only where frames are read or drawn
 
     p = cv2.GaussianBlur(np.asarray(patch, dtype=np.float32), (0, 0), 1.0)
     gx = cv2.Sobel(p, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
@@ -90,7 +90,7 @@ class PatchTracker:
                  min_quality: float = 0.75, max_jump: float = 2.0,
                  update_reference: bool = False, update_quality: float = 0.95,
                  max_search: int | None = None):
-        import cv2
+        import cv2  # OpenCV is slow to import: only where frames are read or drawn
 
         self._cv2 = cv2
         self.patch = int(patch)

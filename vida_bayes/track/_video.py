@@ -25,7 +25,7 @@ def _cv2():
     # FFmpeg's own log lines (e.g. "cinepak_decode failed") would bypass our
     # one-line messages; we report decode problems ourselves.
     os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")
-    import cv2
+    import cv2  # OpenCV is slow to import: only where frames are read or drawn
 
     return cv2
 

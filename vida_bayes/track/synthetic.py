@@ -15,7 +15,7 @@ import numpy as np
 
 def texture(shape, rng, *, scales=(1.5, 3.0, 6.0, 12.0), contrast=40.0, mean=128.0):
     """A band-limited random texture of ``shape`` (float32, grey levels)."""
-    import cv2
+    import cv2  # OpenCV is slow to import: only where frames are read or drawn
 
     out = np.zeros(shape, dtype=np.float32)
     for s in scales:
@@ -34,7 +34,7 @@ def disc_mask(shape, centre, radius, soft=2.0):
 
 
 def warp(img, matrix, shape):
-    import cv2
+    import cv2  # OpenCV is slow to import: only where frames are read or drawn
 
     return cv2.warpAffine(img, np.asarray(matrix, dtype=np.float64), (shape[1], shape[0]),
                           flags=cv2.INTER_LANCZOS4, borderMode=cv2.BORDER_REFLECT)
@@ -42,7 +42,7 @@ def warp(img, matrix, shape):
 
 def finish(frame, rng, *, noise=2.0, blur=0.0):
     """Blur, add sensor noise, quantise to uint8 (grey -> BGR)."""
-    import cv2
+    import cv2  # OpenCV is slow to import: only where frames are read or drawn
 
     f = frame
     if blur > 0:
@@ -57,7 +57,7 @@ class Writer:
     """Context manager around ``cv2.VideoWriter``; raise if it cannot open."""
 
     def __init__(self, path, fps, shape, fourcc="MJPG"):
-        import cv2
+        import cv2  # OpenCV is slow to import: only where frames are read or drawn
 
         self._w = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*fourcc), float(fps),
                                   (int(shape[1]), int(shape[0])))

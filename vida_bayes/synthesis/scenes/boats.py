@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..._errors import VidaInputError
 from .._card import Key
 from .._physics import G, froude_krylov, periodic_interp, propagate, sdof_periodic
 from .base import Scene, Var, bgr, fixed, SHIFT
@@ -65,8 +66,6 @@ class Boats(Scene):
 
     @classmethod
     def check_card(cls, card, where):
-        from ..._errors import VidaInputError
-
         for i, b in enumerate(card.get("boat", [])):
             if b["height_m"] <= b["draft_m"]:
                 raise VidaInputError(f"{where} [[boat]] #{i + 1}: 'height_m' must exceed 'draft_m' (the hull must float)")
@@ -129,7 +128,7 @@ class Boats(Scene):
         }
 
     def draw(self, img, traj, d, k):
-        import cv2
+        import cv2  # OpenCV is slow to import: only where frames are read or drawn
 
         for i, b in enumerate(self.items):
             ppm, ex = b["pixels_per_metre"], b["exaggerate"]

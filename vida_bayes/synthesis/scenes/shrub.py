@@ -91,7 +91,7 @@ class Shrub(Scene):
         }
 
     def draw(self, img, traj, d, k):
-        import cv2
+        import cv2  # OpenCV is slow to import: only where frames are read or drawn
 
         base, axis, perp = self._geometry(img.shape[1], img.shape[0])
         ppm = self.p["pixels_per_metre"]

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..._errors import VidaInputError
 from .._card import Key
 from .._physics import periodic_interp, relax_particles
 from .base import Scene, Var, bgr, fixed, SHIFT
@@ -42,9 +43,7 @@ class Snow(Scene):
     @classmethod
     def check_card(cls, card, where):
         if card["scene"]["wind_sign"] == 0:
-            from ..._errors import VidaInputError
-
-            raise VidaInputError(f"{where} [scene]: 'wind_sign' must be +1 or -1")
+                raise VidaInputError(f"{where} [scene]: 'wind_sign' must be +1 or -1")
 
     def simulate(self, drive):
         p = self.p
@@ -70,7 +69,7 @@ class Snow(Scene):
         }
 
     def draw(self, img, traj, d, k):
-        import cv2
+        import cv2  # OpenCV is slow to import: only where frames are read or drawn
 
         xs, ys = traj["x_px"].values[d, k], traj["y_px"].values[d, k]
         r = max(1, int(round(self.p["radius_px"] * (1 << SHIFT))))

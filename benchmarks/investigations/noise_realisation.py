@@ -1,6 +1,15 @@
 """How much of a calibration run's σ_noise rank statistics the simulated noise itself decides.
 
-    python benchmarks/noise_realisation.py reports/calibration/generic_oscillator_seed2025 [more run folders]
+Question: is σ_noise's non-uniform rank in the generic card's seed-2025 calibration (mean PIT 0.544,
+KS p = 0.006) the fit's fault, or the simulated noise's?
+
+Answer (``reports/calibration/noise_realisation.md``, 2026-12-18): the simulated noise's.  On the 239
+records where the noise is well identified, the floor's realised noise power was 2.6 null sd low and the
+PIT it predicts, 0.555, is what was observed, 0.557 (residual +0.002 ± 0.009, Spearman 0.90); seed 2026:
+predicted 0.531, observed 0.529.  Over eight seeds (no fits) the realised statistic averages -0.0019
+against -0.0018 for fresh noise: the simulator's noise is not low in general.
+
+    python benchmarks/investigations/noise_realisation.py reports/calibration/generic_oscillator_seed2025 [more run folders]
 
 Where the tracking noise is well identified, the posterior of σ_noise is set by the noise power in the
 floor bins (those where the noise is more than half of the expected periodogram at the truth), and its
@@ -33,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 OUT = ROOT / "reports" / "calibration" / "noise_realisation.md"
 NULL_SETS = 40
@@ -45,22 +54,20 @@ def analyse(folder: Path) -> dict:
     """The realised floor noise and σ_noise's PIT for every usable record of one run folder."""
     from scipy import stats
 
-    from vida_bayes.calibration import simulation_seeds
+    from vida_bayes.calibration import read_records, simulation_seeds
     from vida_bayes.cards import load_card
     from vida_bayes.fit.likelihood import tapered_power
     from vida_bayes.fit.model import OscillatorModel
     from vida_bayes.fit.run import AUTO_DEBIAS_DECAYS
-    from vida_bayes.simulate import simulate_oscillator
-    from vida_bayes.simulate import truth_from_prior
+    from vida_bayes.simulate import simulate_oscillator, truth_from_prior
 
     run = json.loads((folder / "run.json").read_text())
     card = load_card(run["card"])
     seed, duration, fps = run["seed"], run["duration"], run["fps"]
     n = int(round(duration * fps))
     real, null, pit, pred_real, pred_null = [], [], [], [], []
-    files = sorted((folder / "sims").glob("sim_*.json"))
-    for f in files:
-        rec = json.loads(f.read_text())
+    records = read_records(folder)
+    for rec in records:
         if rec["status"] != "ok":
             continue
         i = rec["index"]
@@ -90,8 +97,7 @@ def analyse(folder: Path) -> dict:
     real, null, pit, pred_real = map(np.asarray, (real, null, pit, pred_real))
     set_means = null.mean(axis=0)
     resid = pit - pred_real
-    all_pit = [json.loads(f.read_text())["parameters"]["sigma_noise"]["pit"] for f in files
-               if json.loads(f.read_text())["status"] == "ok"]
+    all_pit = [r["parameters"]["sigma_noise"]["pit"] for r in records if r["status"] == "ok"]
     return {
         "folder": folder.relative_to(ROOT).as_posix() if folder.is_relative_to(ROOT) else str(folder),
         "seed": seed, "n_records": len(files), "n_used": len(real),
@@ -113,8 +119,7 @@ def seed_statistic(seed: int, n_sims: int = 400, card_name: str = "generic_oscil
     from vida_bayes.fit.likelihood import tapered_power
     from vida_bayes.fit.model import OscillatorModel
     from vida_bayes.fit.run import AUTO_DEBIAS_DECAYS
-    from vida_bayes.simulate import simulate_oscillator
-    from vida_bayes.simulate import truth_from_prior
+    from vida_bayes.simulate import simulate_oscillator, truth_from_prior
 
     card = load_card(card_name)
     n = int(round(duration * fps))
@@ -150,7 +155,7 @@ def main(argv=None) -> None:
     t0 = time.perf_counter()
     rows = [analyse(f) for f in folders]
     lines = [
-        f"<!-- produced by: python benchmarks/noise_realisation.py {' '.join(r['folder'] for r in rows)} -->",
+        f"<!-- produced by: python benchmarks/investigations/noise_realisation.py {' '.join(r['folder'] for r in rows)} -->",
         "## σ_noise's ranks against the realised tracking noise",
         "",
         "Per run: records with a noise floor of ≥ 20 bins and a posterior sd of ln σ_noise < 0.05 (the noise well",
@@ -177,7 +182,7 @@ def main(argv=None) -> None:
             lines.append(f"| {seed} | {k} | {mean:+.5f} ± {se:.5f} | {fresh:+.5f} |")
         lines.append(f"| all | | {np.mean([r[1] for r in stats_by_seed]):+.5f} | {np.mean([r[3] for r in stats_by_seed]):+.5f} |")
     seeds_arg = f" --seeds {' '.join(map(str, args.seeds))}" if args.seeds else ""
-    lines += ["", f"Command: `python benchmarks/noise_realisation.py {' '.join(r['folder'] for r in rows)}{seeds_arg}` "
+    lines += ["", f"Command: `python benchmarks/investigations/noise_realisation.py {' '.join(r['folder'] for r in rows)}{seeds_arg}` "
               f"({time.perf_counter() - t0:.0f} s, {time.strftime('%Y-%m-%d')})", ""]
     text = "\n".join(lines)
     tmp = OUT.with_suffix(".md.tmp")

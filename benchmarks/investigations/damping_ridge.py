@@ -1,6 +1,16 @@
 """Is the boats' heavy damping read too light because of the likelihood, or because the record cannot tell?
 
-    python benchmarks/damping_ridge.py [--periodograms 100] [--heavy 8] [--light 4]
+Question: is the boats' heavy damping read too light because of the likelihood, or because the record
+cannot tell?
+
+Answer (``reports/calibration/damping_ridge.md``, 2026-12-18): the record cannot tell.  The model's expected
+periodogram matches the simulations (ratio 0.92-1.05 above 0.05 Hz); with the rest held at the truth the
+ζ profile peaks at the truth on 22 of 24 records.  With every coordinate free the expected log-likelihood's
+maximum lies along a ridge at heavy damping (ζ 0.38-0.67 against truths 0.47-0.60, and 2.1-2.5 on one truth)
+for a gain of only 0.02-0.07 nats: the force knots and ω0 stand in for a lighter ζ, and the prior decides
+where the posterior sits along the ridge.  At light damping the maximum stays at the truth.
+
+    python benchmarks/investigations/damping_ridge.py [--periodograms 100] [--heavy 8] [--light 4]
 
 For each boat card, the calibration's own truths (seed 2025, simulation indices in order; 180 s at
 10 fps) are split by the damping ratio: the first ``--heavy`` with ζ ≥ 0.3 and the first ``--light``
@@ -30,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 warnings.simplefilter("ignore")
 
@@ -40,8 +50,7 @@ from vida_bayes.calibration import simulation_seeds  # noqa: E402
 from vida_bayes.cards import load_card  # noqa: E402
 from vida_bayes.fit.likelihood import tapered_power  # noqa: E402
 from vida_bayes.fit.model import OscillatorModel  # noqa: E402
-from vida_bayes.simulate import simulate_oscillator  # noqa: E402
-from vida_bayes.simulate import calibration_rest, truth_from_prior  # noqa: E402
+from vida_bayes.simulate import calibration_rest, simulate_oscillator, truth_from_prior  # noqa: E402
 
 SEED, DURATION, FPS = 2025, 180.0, 10.0
 BANDS_HZ = [(0.0, 0.05), (0.05, 0.15), (0.15, 0.4), (0.4, 1.0), (1.0, 5.1)]
@@ -120,7 +129,7 @@ def main(argv=None):
             lines.append(f"| {r['index']} | {r['zeta']:.3f} | {r['omega0']:.2f} | {bands} | {r['pseudo_zeta']:.3g} | "
                          f"{r['pseudo_omega0']:.3g} | {r['gain']:.2f} | {r['profile_peak']:.3f} | {r['drop'][0]:.2f} / {r['drop'][1]:.2f} |")
             print(lines[-1], flush=True)
-    cmd = "python benchmarks/damping_ridge.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    cmd = "python benchmarks/investigations/damping_ridge.py " + " ".join(argv if argv is not None else sys.argv[1:])
     text = ("# The boats' damping: the expected log-likelihood at heavy and light damping\n\n"
             f"{args.periodograms} time-domain records per truth (seed {SEED}, {DURATION:g} s at {FPS:g} fps); the mean "
             "periodogram in the bin-weighted debiased Whittle objective (weights at the truth). See the script's docstring.\n"

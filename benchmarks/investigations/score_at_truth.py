@@ -1,6 +1,14 @@
 """Is the Whittle likelihood's first moment right at the calibration's truths?
 
-    python benchmarks/score_at_truth.py [--card generic_oscillator] [--sims 400] [--oversample 8]
+Question: is the Whittle likelihood's first moment right at the calibration's truths (a biased score
+would make σ_noise or the knots rank off-centre)?
+
+Answer (``reports/calibration/score_at_truth_generic_oscillator.md``, 2026-12-18): yes.  Over 400 truths of
+the generic card every parameter's mean standardised score and one-step deviation is within 1.4 standard
+errors of zero (|mean| <= 0.07, se about 0.05), and within 2 se for each kernel alone, while the control
+(noise variance × 1.02) moves log_sigma_noise's score to -0.41 ± 0.05: a 2 % error in the noise level shows.
+
+    python benchmarks/investigations/score_at_truth.py [--card generic_oscillator] [--sims 400] [--oversample 8]
 
 For the card's calibration truths (seed 2025, simulation indices 0..sims-1, 60 s at 30 fps) one new
 time-domain record each is simulated, and the Whittle score at the truth is computed with the kernel
@@ -27,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 warnings.simplefilter("ignore")
 
@@ -35,8 +43,7 @@ from vida_bayes.calibration import simulation_seeds  # noqa: E402
 from vida_bayes.cards import load_card  # noqa: E402
 from vida_bayes.fit.model import OscillatorModel  # noqa: E402
 from vida_bayes.fit.run import AUTO_DEBIAS_DECAYS  # noqa: E402
-from vida_bayes.simulate import simulate_oscillator  # noqa: E402
-from vida_bayes.simulate import truth_from_prior  # noqa: E402
+from vida_bayes.simulate import simulate_oscillator, truth_from_prior  # noqa: E402
 
 DURATION, FPS, STEP = 60.0, 30.0, 1e-4
 
@@ -94,7 +101,7 @@ def main(argv=None) -> None:
             cells.append(f"{z.mean():+.3f} ± {se_z:.3f} / {dev.mean():+.3f} ± {se_d:.3f}")
         return f"| {label} | " + " | ".join(cells) + " |"
 
-    command = f"python benchmarks/score_at_truth.py --card {args.card} --sims {args.sims}" + (
+    command = f"python benchmarks/investigations/score_at_truth.py --card {args.card} --sims {args.sims}" + (
         f" --oversample {args.oversample}" if args.oversample else "")
     out = [
         f"<!-- produced by: {command} -->",

@@ -1,6 +1,14 @@
 """Calibration with periodograms drawn from the Whittle model itself: the approximation or the code?
 
-    python benchmarks/whittle_sbc.py [--sims 200] [--jobs 2]
+Question: does the generic card's calibration fail (σ_noise's mean PIT 0.56 with seed 2025) because of
+the Whittle approximation or because of the code (prior, sampler, ranking)?
+
+Answer (``reports/calibration/whittle_sbc/README.md``, 2026-12-18): not the code.  With periodograms drawn
+from the Whittle model itself on the same 200 truths, every parameter passes (KS p >= 0.10, 90 % coverage
+0.840-0.905, within the band [0.840, 0.950]) and σ_noise's mean PIT is 0.505 ± 0.020 (KS p = 0.94);
+:mod:`noise_realisation` then traced seed 2025's departure to that seed's noise draws.
+
+    python benchmarks/investigations/whittle_sbc.py [--sims 200] [--jobs 2]
 
 The calibration's truths (generic card, seed 2025, indices 0..sims-1, 60 s at 30 fps) are kept, but each
 record's periodogram is replaced by ``lambda_true × Exp(1)``, independent over the bins, with ``lambda``
@@ -31,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 OUT = ROOT / "reports" / "calibration" / "whittle_sbc"
 CARD, SEED, DURATION, FPS = "generic_oscillator", 2025, 60.0, 30.0
@@ -46,8 +54,7 @@ def one(index: int) -> dict:
     from vida_bayes.calibration import simulation_seeds
     from vida_bayes.cards import load_card
     from vida_bayes.fit.run import AUTO_DEBIAS_DECAYS, fit_signal
-    from vida_bayes.simulate import simulate_oscillator
-    from vida_bayes.simulate import calibration_rest, truth_from_prior
+    from vida_bayes.simulate import calibration_rest, simulate_oscillator, truth_from_prior
 
     card = load_card(CARD)
     sim_rng, fit_seed, _ = simulation_seeds(SEED, index)
@@ -75,22 +82,21 @@ def one(index: int) -> dict:
 def report(records: list[dict]) -> str:
     from scipy import stats
 
+    from vida_bayes.calibration import read_records
+
     records = sorted(records, key=lambda r: r["index"])
     names = records[0]["names"]
     pit = np.array([r["pit"] for r in records])
     deb = np.array([r["debiased"] for r in records])
     idx = [r["index"] for r in records]
     # the time-domain calibration's records on the same indices (the same truths)
-    td = {}
-    for i in idx:
-        f = TD_FOLDER / "sims" / f"sim_{i:05d}.json"
-        if f.exists():
-            td[i] = json.loads(f.read_text())
+    wanted = set(idx)
+    td = {r["index"]: r for r in read_records(TD_FOLDER) if r["index"] in wanted}
     td_names = {"log_omega0": "omega0", "log_gamma": "gamma", "log_sigma_noise": "sigma_noise"}
     n = len(records)
     lo, hi = stats.binom.ppf(0.005, n, 0.9) / n, stats.binom.ppf(0.995, n, 0.9) / n
     lines = [
-        "<!-- produced by: python benchmarks/whittle_sbc.py -->",
+        "<!-- produced by: python benchmarks/investigations/whittle_sbc.py -->",
         "## Calibration with Whittle-model periodograms (generic card)",
         "",
         f"{n} of the calibration's truths (seed {SEED}, indices {min(idx)}–{max(idx)}), each record's periodogram drawn "
@@ -115,7 +121,7 @@ def report(records: list[dict]) -> str:
         lines.append(row)
     lines += ["", f"By kernel (mean PIT of log_sigma_noise): debiased {pit[deb, 2].mean():.3f} (n = {deb.sum()}), "
               f"tapered {pit[~deb, 2].mean():.3f} (n = {(~deb).sum()}). At the step cap: {sum(r['cap_hit'] for r in records)}.",
-              "", f"Command: `python benchmarks/whittle_sbc.py --sims {n}` ({time.strftime('%Y-%m-%d')})", ""]
+              "", f"Command: `python benchmarks/investigations/whittle_sbc.py --sims {n}` ({time.strftime('%Y-%m-%d')})", ""]
     return "\n".join(lines)
 
 

@@ -1,6 +1,13 @@
 """How much the simulator's interpolation compensation changes each card's simulated spectrum.
 
-    python benchmarks/interpolation_effect.py
+Question: how far does a calibration run made before the simulator's interpolation compensation
+(commit 4ec1fa4) stand from one made after it?
+
+Answer (``reports/calibration/interpolation_effect.md``, 2026-12-18): for the boats, 0.006-0.007 % of the
+expected periodogram on average and at most 0.4 % in any bin over 200 prior draws; for the generic card and
+the trees 0.3-0.4 % on average and at most 2.5 % (the von Kármán tree 0.08 %).  The boats' earlier runs stand.
+
+    python benchmarks/investigations/interpolation_effect.py
 
 Before commit 4ec1fa4 the integrator's linear interpolation of the fine-grid force multiplied the force's power
 by ``sinc⁴(f h)`` (``h`` = frame period / oversample).  For 200 prior draws of each card (its calibration's
@@ -18,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 CARDS = (("generic_oscillator", 60.0, 30.0), ("cantilever_tree", 60.0, 30.0), ("cantilever_tree_vonkarman", 60.0, 30.0),
          ("sailboat_pitch", 180.0, 10.0), ("sailboat_roll", 180.0, 10.0))
@@ -30,7 +37,7 @@ def main() -> None:
     from vida_bayes.simulate import prior_model
 
     t0 = time.perf_counter()
-    lines = ["<!-- produced by: python benchmarks/interpolation_effect.py -->",
+    lines = ["<!-- produced by: python benchmarks/investigations/interpolation_effect.py -->",
              "## The interpolation compensation's effect on each card's expected periodogram",
              "",
              "200 prior draws per card; effect = force part × (1 − sinc⁴(f h)) / λ per bin (see the script's docstring).",
@@ -47,7 +54,7 @@ def main() -> None:
         top = effect.max(axis=1)
         lines.append(f"| {name} | {duration:g} s at {fps:g} fps | {np.median(top):.2%} | {np.quantile(top, 0.9):.2%} | "
                      f"{top.max():.2%} | {effect.mean():.3%} |")
-    lines += ["", f"Command: `python benchmarks/interpolation_effect.py` ({time.perf_counter() - t0:.0f} s, {time.strftime('%Y-%m-%d')})", ""]
+    lines += ["", f"Command: `python benchmarks/investigations/interpolation_effect.py` ({time.perf_counter() - t0:.0f} s, {time.strftime('%Y-%m-%d')})", ""]
     out = ROOT / "reports" / "calibration" / "interpolation_effect.md"
     tmp = out.with_suffix(".md.tmp")
     tmp.write_text("\n".join(lines))
