@@ -23,7 +23,6 @@ import pytest
 
 import vida_bayes.calibration._sim as calibration_sim
 from vida_bayes import VidaInputError
-from vida_bayes._io import write_json_atomic
 from vida_bayes.calibration import (
     acceptance_interval,
     append_record,
@@ -281,10 +280,10 @@ def test_loose_json_records_of_earlier_runs_are_moved_into_the_file(card_path, s
     ``records.jsonl.gz`` unchanged, and the report from them is the same."""
     out_pool, s_pool = sbc_ok
     out = tmp_path / "legacy"
-    out.mkdir()
+    (out / "sims").mkdir(parents=True)
     shutil.copy(out_pool / "run.json", out / "run.json")
     for r in read_records(out_pool):
-        write_json_atomic(out / "sims" / f"sim_{r['index']:05d}.json", r)
+        (out / "sims" / f"sim_{r['index']:05d}.json").write_text(json.dumps(r, indent=2) + "\n")
     s = run_calibration(card_path, N_SIMS, out, seed=SEED, duration=DURATION, fps=FPS, jobs=1, progress=False)
     assert s["n_new"] == 0 and not (out / "sims").exists()
     assert read_records(out) == read_records(out_pool)

@@ -233,10 +233,12 @@ def test_nothing_to_write(videos, capsys):
 
 
 def test_cli_import_is_cheap():
-    code = "import sys, vida_bayes, vida_bayes.track._cli; print('cv2' in sys.modules)"
+    """Building the `vida` parser (every command's) imports neither OpenCV nor matplotlib, ArviZ or xarray."""
+    code = ("import sys, vida_bayes.cli; vida_bayes.cli.build_parser(); "
+            "print([m for m in ('cv2', 'matplotlib', 'arviz', 'xarray') if m in sys.modules])")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT,
                          env={"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"})
-    assert res.stdout.strip() == "False", res.stderr
+    assert res.stdout.strip() == "[]", res.stderr
 
 
 def test_reference_update_is_careful_and_recorded(tmp_path):
@@ -256,11 +258,15 @@ def test_reference_update_is_careful_and_recorded(tmp_path):
     assert _rms(err) < 0.2  # measured about 0.1 px for a 12-degree turn (translation-only model)
 
 
-def test_package_level_track_is_callable(videos):
-    import vida_bayes
-    import vida_bayes.track as mod  # binds the subpackage to vida_bayes.track
+def test_package_level_track_video_is_the_stage_function(videos):
+    """``vida_bayes.track_video`` is the function and ``vida_bayes.track`` the subpackage, whatever was imported first."""
+    import types
 
+    import vida_bayes
+    import vida_bayes.track as mod
+
+    assert isinstance(vida_bayes.track, types.ModuleType) and vida_bayes.track is mod
     truth = videos["move_truth"]
-    for f in (vida_bayes.track, mod.track):
+    for f in (vida_bayes.track_video, mod.track_video):
         r = f(videos["move"], [truth[0]], patch=41, end=0.3, progress=False)
         assert len(r.t) == 10 and r.ok.all()
