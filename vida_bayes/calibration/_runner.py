@@ -35,7 +35,7 @@ from ._records import append_record, compact, has_legacy_records, import_json_re
 from ._report import write_report
 from ._sim import N_RANK_DRAWS, run_simulation
 
-#: Format of ``run.json`` and the records.
+#: Format of ``run.json`` and of each record (the JSON object; how the records are stored is :mod:`._records`).
 FORMAT_VERSION = 1
 #: Seconds to wait for a Dask scheduler before giving up.
 DASK_CONNECT_TIMEOUT_S = 5.0
