@@ -38,6 +38,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._errors import VidaInputError
+from ..integrator import simulate_oscillator, truth_from_card
 from .base import Phenomenon
 
 G = 9.81
@@ -432,8 +433,6 @@ class WavePhenomenon(Phenomenon):
         (``4 std`` of the whole record) and ``wave_period_peak``
         (:func:`smooth_peak_period` of the record over the band the true hull sees).
         """
-        from ..integrator import simulate_oscillator, truth_from_card
-
         args = truth_from_card(card)
         draw = (lambda key: float(np.exp(self.priors[key].sample(rng)))) if from_prior else self.median
         la, d, h, a = (draw(k) for k in (self.along, "draft", "hull_height", "added_inertia"))

@@ -99,6 +99,7 @@ from math import gamma as _gamma_fn
 import numpy as np
 
 from .._errors import VidaInputError
+from ..integrator import simulate_oscillator, truth_from_card
 from ..oscillator import C_SHAPE
 from ..priors import Prior, parse_prior
 from .base import Phenomenon
@@ -576,8 +577,6 @@ class WindPhenomenon(Phenomenon):
         With ``from_prior`` the wind scale ``kappa`` (and, for the von Kármán
         card, ``V̄``, ``I`` and ``L``) are drawn from the card's priors.
         """
-        from ..integrator import simulate_oscillator, truth_from_card
-
         sim = self.sim
         for key in ("mean_speed", "turbulence_intensity", "length_scale"):
             if key not in sim:
