@@ -2,7 +2,13 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
+
+from .._errors import VidaInputError
+from .._interrupts import preload
+from ..cards import load_card
+from ._runner import run_calibration
 
 
 def register(sub) -> None:
@@ -12,7 +18,7 @@ def register(sub) -> None:
         description="Draw parameters from the card's prior, simulate in the time domain, fit each simulation as "
         "`vida fit` does, and report the ranks of the truths among posterior draws (uniformity tests, "
         "ECDF plots) and the coverage of central 50/80/90/95 % intervals. Each finished simulation is "
-        "saved under OUT/sims/; rerunning with the same --out continues the run.",
+        "appended to OUT/records.jsonl.gz; rerunning with the same --out continues the run.",
     )
     p.add_argument("--model", required=True, help="model card: a name in models/ or a TOML path")
     p.add_argument("--sims", type=int, required=True, help="number of simulations in the run (>= 1)")
@@ -28,16 +34,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from .._errors import VidaInputError
-    from ._runner import run_calibration
-
     if args.sims < 1:
         raise VidaInputError(f"--sims must be >= 1, got {args.sims}")
-    import signal
-
-    from .._interrupts import preload
-    from ..cards import load_card
-
     card = load_card(args.model)  # card errors before any work
     preload()
     stop_requested = []
