@@ -24,7 +24,8 @@ import pytest
 from vida_bayes.cards import load_card
 from vida_bayes.fit.api import write_fit_folder
 from vida_bayes.fit.run import fit_signal
-from vida_bayes.simulate._card import calibration_rest, simulate
+from vida_bayes.simulate._card import calibration_rest
+from vida_bayes.simulate._card import simulate_card as simulate
 
 FIXTURE = Path(__file__).resolve().parent / "data" / "fit_regression.json"
 
