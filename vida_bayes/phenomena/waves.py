@@ -351,6 +351,20 @@ class WavePhenomenon(Phenomenon):
 
     def log_gain(self, model, theta, omega=None):
         theta = np.atleast_2d(theta)
+        extra = theta[:, model.n_base : model.n_base + len(self.extra_names)]
+        if theta.shape[0] > 2:
+            # the optimiser's gradient batches move one coordinate per row: most rows share the hull and
+            # the sea, and the gain depends on nothing else; each distinct row is computed once (the same
+            # elementwise arithmetic row by row, so the values are those of the full batch)
+            rows, first, inverse = np.unique(extra, axis=0, return_index=True, return_inverse=True)
+            if len(rows) <= 2 * theta.shape[0] // 3:
+                gain, gain_nyq = self._log_gain(model, theta[np.sort(first)], omega)
+                order = np.argsort(np.argsort(first))  # unique rows sorted by first appearance
+                pick = order[inverse.reshape(-1)]
+                return gain[pick], gain_nyq[pick]
+        return self._log_gain(model, theta, omega)
+
+    def _log_gain(self, model, theta, omega=None):
         freq = model.spectrum.freq if omega is None else omega / (2 * np.pi)
         omega = model.omega if omega is None else omega
         k, s1, s2, s3 = self._grid(omega, theta.shape[0])
