@@ -8,7 +8,7 @@ only concatenates them in pipeline order, so the figures are never copied by han
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-ORDER = ["track", "fit_likelihood", "fit_boat", "fit_fit", "fit_medians", "fit_scaling", "fit_accuracy", "phenomena_wind", "phenomena_wind_prior",
+ORDER = ["track", "fit_likelihood", "fit_boat", "fit_fit", "fit_medians", "fit_scaling", "speed", "fit_accuracy", "phenomena_wind", "phenomena_wind_prior",
          "phenomena_waves", "phenomena_waves_prior", "phenomena_cdip", "report", "synth",
          "calibration", "calibration_runs", "demo"]
 TITLES = {

@@ -23,6 +23,7 @@ QUICK = [
     ["benchmarks/bench_fit.py", "fit"],
     ["benchmarks/bench_fit.py", "medians", "--records", "8"],
     ["benchmarks/bench_fit.py", "scaling"],
+    ["benchmarks/bench_speed.py"],
     ["benchmarks/bench_report.py", "--duration", "60", "--fps", "30", "--repeats", "3"],
     ["benchmarks/calibration_runs.py"],
 ]

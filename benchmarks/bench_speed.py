@@ -1,0 +1,181 @@
+"""Speed at the size of real footage (issue 25): where a fit's CPU time goes, the short fit, long records.
+
+    python benchmarks/bench_speed.py            # all three parts (about 5 CPU-minutes)
+    python benchmarks/bench_speed.py boat       # the sailboat_pitch fit at the calibration's size, by parts
+    python benchmarks/bench_speed.py short      # `vida fit` on the 60 s red-force record, imports included
+    python benchmarks/bench_speed.py long       # generic card, N = 1,800 and 18,000, --force-draws 50: CPU, peak RSS
+
+Every fit runs in its own process.  Times are CPU seconds of that process (user + system,
+``resource.getrusage``), not wall time: the benchmark machine is shared, and CPU time is what a
+free 2-core machine would spend (the fit is single-threaded).  The parts come from a second, profiled
+run (cProfile): each part's share of the profiled fit times the plain run's CPU time (on a shared
+machine the profile's clock is wall time, whose shares follow CPU time while the process's slice of
+the cores is steady).  Writes reports/bench_speed.md (merged into reports/benchmarks.md by collect.py).
+"""
+from __future__ import annotations
+
+import json
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+PY = sys.executable
+VIDA = str(Path(PY).with_name("vida"))
+
+#: (label, module-qualified function) whose cumulative CPU time is reported as a part of the fit
+PARTS = [
+    ("mode search (find_mode)", "starts.py", "find_mode"),
+    ("likelihood refinement (correlation weights, refit)", "run.py", "refine_likelihood"),
+    ("warm-up (emcee)", "sampler.py", "warm_up"),
+    ("sampling (emcee)", "sampler.py", "sample"),
+    ("sandwich map", "sandwich.py", "apply_sandwich"),
+    ("force draws", "api.py", "write_force_draws"),
+    ("phenomenon draws", "api.py", "write_phenomenon"),
+    ("fit folder (all writing, draws included)", "api.py", "write_fit_folder"),
+    ("  of the fit: log posterior evaluations", "model.py", "__call__"),
+    ("  of those: the phenomenon's gain", "model.py", "log_gain"),
+    ("  of those: the expected periodogram", "debiased.py", "_expected"),
+    ("  of the draws: Toeplitz solves (CG + Levinson)", "force.py", "solve_covariance"),
+]
+
+
+def _child(tracks: str, card: str, force_draws: int, profile: bool) -> None:
+    """One fit in this process; prints a JSON line with CPU times, the parts and peak RSS."""
+    t0 = time.process_time()
+    from vida_bayes.fit.api import fit_tracks
+
+    t_import = time.process_time() - t0
+    out = tempfile.mkdtemp()
+    parts = {}
+    if profile:
+        import cProfile
+        import pstats
+
+        pr = cProfile.Profile()  # its default clock: a CPU-time clock is a Python call per event, far slower
+        pr.enable()
+    t1 = time.process_time()
+    _, summary = fit_tracks(tracks, Path(out) / "fit", card=card, seed=0, force_draws=force_draws)
+    t_fit = time.process_time() - t1
+    if profile:
+        pr.disable()
+        stats = pstats.Stats(pr).stats
+        for label, fname, func in PARTS:
+            parts[label] = sum(v[3] for (f, _, name), v in stats.items() if f.endswith(fname) and name == func)
+        total = sum(v[3] for (f, _, name), v in stats.items() if f.endswith("api.py") and name == "fit_tracks")
+        parts = {k: v / total for k, v in parts.items()}  # shares of the profiled fit
+    params = summary["parameters"]
+    rhat = [v["r_hat"] for v in params.values() if isinstance(v, dict) and v.get("r_hat") is not None]
+    ess = [v["ess_bulk"] for v in params.values() if isinstance(v, dict) and v.get("ess_bulk") is not None]
+    ru = resource.getrusage(resource.RUSAGE_SELF)
+    print(json.dumps({"import_cpu": t_import, "fit_cpu": t_fit, "process_cpu": ru.ru_utime + ru.ru_stime,
+                      "peak_rss_mb": ru.ru_maxrss / 1024, "parts": parts, "n_steps": summary["sampler"]["n_steps"],
+                      "max_rhat": max(rhat) if rhat else None, "min_ess_bulk": min(ess) if ess else None}))
+
+
+def _fit(tracks, card, force_draws=200, profile=False) -> dict:
+    cmd = [PY, __file__, "--child", str(tracks), card, str(force_draws), "1" if profile else "0"]
+    res = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=True)
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def _simulate(card, duration, fps, out) -> Path:
+    subprocess.run([VIDA, "simulate", "--model", card, "--duration", str(duration), "--fps", str(fps), "--seed", "1",
+                    "--out", str(out)], check=True, capture_output=True)
+    return Path(out) / "tracks.csv"
+
+
+def boat(tmp: Path) -> str:
+    tracks = _simulate("sailboat_pitch", 180, 10, tmp / "boat")
+    plain = _fit(tracks, "sailboat_pitch")
+    prof = _fit(tracks, "sailboat_pitch", profile=True)
+    rows = "\n".join(f"| {label} | {prof['parts'][label] * plain['fit_cpu']:.1f} | {100 * prof['parts'][label]:.0f} % |"
+                     for label, _, _ in PARTS)
+    return (
+        "### The boat card at the calibration's size (sailboat_pitch, 180 s at 10 fps, N = 1,800, 200 draws)\n\n"
+        f"Plain run: fit and fit folder **{plain['fit_cpu']:.1f} CPU s** (imports {plain['import_cpu']:.1f} s; "
+        f"{plain['n_steps']} steps; peak RSS {plain['peak_rss_mb']:.0f} MB).  Target 10 s.  By parts (share of a "
+        "profiled run times the plain run's CPU; cumulative, so the indented rows are inside the ones above):\n\n"
+        "| part | CPU s | share |\n|---|---|---|\n" + rows + "\n"
+    )
+
+
+def short(tmp: Path) -> str:
+    from vida_bayes.simulate import red_psd, simulate_oscillator
+    import numpy as np
+
+    # the record of benchmarks/bench_fit.py's red-force row (60 s at 30 fps, N = 1,800)
+    r = simulate_oscillator(2 * np.pi * 0.8, 2 * 0.05 * 2 * np.pi * 0.8, red_psd(2000.0, 0.3, 5 / 3), 60, 30.0, 0.05, rng=12)
+    tracks = tmp / "short.csv"
+    tracks.write_text("t,x0\n" + "\n".join(f"{t:.12g},{v:.9g}" for t, v in zip(r.t, r.y)) + "\n")
+    imp = subprocess.run([PY, "-c", "import time; t=time.process_time(); import vida_bayes.fit.api; "
+                          "print(time.process_time()-t)"], capture_output=True, text=True, check=True)
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run([VIDA, "fit", str(tracks), "--out", str(tmp / "short_fit"), "--seed", "0", "--no-progress"], check=True, capture_output=True)
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    s = json.loads((tmp / "short_fit" / "summary.json").read_text())
+    params = {k: v for k, v in s["parameters"].items() if isinstance(v, dict) and v.get("r_hat") is not None}
+    return (
+        "### The short fit (`vida fit`, 60 s red-force record of bench_fit.py, N = 1,800)\n\n"
+        f"Process start to summary.json: **{cpu:.1f} CPU s** ({wall:.1f} s wall on the shared machine); "
+        f"of it `import vida_bayes.fit.api` {float(imp.stdout):.2f} CPU s.  Max r_hat "
+        f"{max(v['r_hat'] for v in params.values()):.3f}, min bulk ESS {min(v['ess_bulk'] for v in params.values()):.0f}, "
+        f"{s['sampler']['n_steps']} steps.  Target 3 s wall.\n"
+    )
+
+
+def long(tmp: Path) -> str:
+    rows = []
+    for duration in (60, 600):
+        tracks = _simulate("generic_oscillator", duration, 30, tmp / f"g{duration}")
+        r = _fit(tracks, "generic_oscillator", force_draws=50, profile=True)
+        plain = _fit(tracks, "generic_oscillator", force_draws=50)
+        p = {k: v * plain["fit_cpu"] for k, v in r["parts"].items()}
+        rows.append(f"| {duration * 30:,} | {plain['process_cpu']:.1f} | {plain['peak_rss_mb']:.0f} | "
+                    f"{p['mode search (find_mode)']:.1f} | {p['warm-up (emcee)']:.1f} | {p['sampling (emcee)']:.1f} | "
+                    f"{p['force draws']:.1f} | {p['fit folder (all writing, draws included)'] - p['force draws']:.1f} | "
+                    f"{r['n_steps']} |")
+    return (
+        "### Long records (generic_oscillator, 30 fps, `--force-draws 50`)\n\n"
+        "Process CPU (imports included) and peak resident memory of a plain run; parts (CPU s): shares of a "
+        "profiled run times the plain run's fit CPU.\n\n"
+        "| N | process CPU s | peak RSS MB | mode | warm-up | sampling | force draws | other writing | steps |\n"
+        "|---|---|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n"
+    )
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "--child":
+        _child(argv[1], argv[2], int(argv[3]), argv[4] == "1")
+        return 0
+    which = argv or ["boat", "short", "long"]
+    report = ROOT / "reports" / "bench_speed.md"
+    # each part's section is kept between runs, so that the parts can be rerun one at a time
+    sections = {}
+    if report.is_file():
+        for chunk in report.read_text().split("<!-- part: ")[1:]:
+            name, body = chunk.split(" -->\n", 1)
+            sections[name] = body.split("\n<!-- end -->")[0]
+    cmd = "python benchmarks/bench_speed.py " + " ".join(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in which:
+            body = {"boat": boat, "short": short, "long": long}[name](Path(tmp))
+            sections[name] = body + (f"\nCommand: `{cmd.strip()}` ({time.strftime('%Y-%m-%d')}, 2-core machine shared "
+                                     "with other jobs; CPU seconds, not wall).\n")
+            print(body, flush=True)
+    text = "## Speed at the size of real footage (CPU time)\n\n" + "\n".join(
+        f"<!-- part: {name} -->\n{sections[name]}\n<!-- end -->" for name in ("boat", "short", "long") if name in sections)
+    report.write_text(text + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
