@@ -24,7 +24,7 @@ import pytest
 from vida_bayes.cards import load_card
 from vida_bayes.fit.api import write_fit_folder
 from vida_bayes.fit.run import fit_signal
-from vida_bayes.simulate._card import calibration_rest, simulate
+from vida_bayes.simulate import calibration_rest, simulate_card
 
 FIXTURE = Path(__file__).resolve().parent / "data" / "fit_regression.json"
 
@@ -49,7 +49,7 @@ def fit_numbers(name: str, out: Path) -> dict:
     duration, fps, sim_seed, fit_seed, overrides = CASES[name]
     card = load_card(name)
     card = dataclasses.replace(card, sampler=dataclasses.replace(card.sampler, **overrides))
-    rec, _ = simulate(card, duration=duration, fps=fps, seed=sim_seed)
+    rec, _ = simulate_card(card, duration=duration, fps=fps, seed=sim_seed)
     result = fit_signal(rec.y, 1.0 / fps, card, seed=fit_seed, rest=calibration_rest(card))
     summary = write_fit_folder(result, out, n_force_draws=0, seed=fit_seed)
     keep = ("mean", "q05", "q50", "q95")
