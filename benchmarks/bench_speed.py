@@ -158,19 +158,22 @@ def main(argv=None) -> int:
         return 0
     which = argv or ["boat", "short", "long"]
     report = ROOT / "reports" / "bench_speed.md"
-    # each part's section is kept between runs, so that the parts can be rerun one at a time
+    new = {}
+    cmd = "python benchmarks/bench_speed.py " + " ".join(argv)
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in which:
+            body = {"boat": boat, "short": short, "long": long}[name](Path(tmp))
+            new[name] = body + (f"\nCommand: `{cmd.strip()}` ({time.strftime('%Y-%m-%d')}, 2-core machine shared "
+                                     "with other jobs; CPU seconds, not wall).\n")
+            print(body, flush=True)
+    # each part's section is kept between runs (read now, not at the start), so that the parts can be rerun
+    # one at a time
     sections = {}
     if report.is_file():
         for chunk in report.read_text().split("<!-- part: ")[1:]:
             name, body = chunk.split(" -->\n", 1)
             sections[name] = body.split("\n<!-- end -->")[0]
-    cmd = "python benchmarks/bench_speed.py " + " ".join(argv)
-    with tempfile.TemporaryDirectory() as tmp:
-        for name in which:
-            body = {"boat": boat, "short": short, "long": long}[name](Path(tmp))
-            sections[name] = body + (f"\nCommand: `{cmd.strip()}` ({time.strftime('%Y-%m-%d')}, 2-core machine shared "
-                                     "with other jobs; CPU seconds, not wall).\n")
-            print(body, flush=True)
+    sections.update(new)
     text = "## Speed at the size of real footage (CPU time)\n\n" + "\n".join(
         f"<!-- part: {name} -->\n{sections[name]}\n<!-- end -->" for name in ("boat", "short", "long") if name in sections)
     report.write_text(text + "\n")
