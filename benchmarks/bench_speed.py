@@ -174,7 +174,7 @@ def main(argv=None) -> int:
             name, body = chunk.split(" -->\n", 1)
             sections[name] = body.split("\n<!-- end -->")[0]
     sections.update(new)
-    text = "## Speed at the size of real footage (CPU time)\n\n" + "\n".join(
+    text = "# Speed at the size of real footage (CPU time)\n\n" + "\n".join(
         f"<!-- part: {name} -->\n{sections[name]}\n<!-- end -->" for name in ("boat", "short", "long") if name in sections)
     report.write_text(text + "\n")
     return 0
