@@ -17,7 +17,9 @@ Stages, each timed (wall seconds, in ``demo_summary.json`` and printed):
 5. **report** -- :func:`vida_bayes.report._build.make_report` for both fits.
 6. **synth** -- :func:`vida_bayes.synthesis._api.synth`: a shrub and a snow
    batch over the tree video, a boats batch over the boat video (8 draws each
-   by default).
+   by default); the shrub and boats batches also as USD stages
+   (``shrub.usdc``, ``boats.usdc``: one variant per draw) when ``usd-core``
+   is installed.
 
 Everything is written under ``out``; :func:`truth_table` compares the truth
 with the posterior's 90 % interval.  The wave height is compared with the
@@ -134,9 +136,26 @@ class _Stages:
         return _T()
 
 
+def usd_available() -> bool:
+    """Whether Pixar's ``pxr`` modules (``usd-core``) can be imported."""
+    try:
+        from ..synthesis.usd import require_pxr
+
+        require_pxr()
+    except Exception:  # VidaInputError: not installed
+        return False
+    return True
+
+
 def run_demo(out="demo_output", seed: int = 0, progress: bool = False, command=None, draws: int = 8,
-             log=print) -> dict:
-    """Run the whole demo into ``out``; returns ``{"rows", "times", "paths", "summaries"}``."""
+             log=print, usd: bool | None = None) -> dict:
+    """Run the whole demo into ``out``; returns ``{"rows", "times", "paths", "summaries"}``.
+
+    ``usd``: also write the shrub and boats batches as USD stages; ``None``
+    (default) does so when ``usd-core`` is installed.
+    """
+    if usd is None:
+        usd = usd_available()
     from ..cards import load_card
     from ..fit.api import fit
     from ..report._build import make_report
@@ -199,9 +218,12 @@ def run_demo(out="demo_output", seed: int = 0, progress: bool = False, command=N
                                        ("boats", paths["boat_fit"], paths["boat_video"], "boats")):
         with stage(f"synth {name}"):
             d = (tree_dir if scene != "boats" else boat_dir) / f"synth_{name}"
+            with_usd = usd and scene in ("shrub", "boats")
             synth_sums[name] = synth(fitdir, d, scene=scene, draws=draws, video=video, seed=seed,
-                                     progress=progress, command=command)
+                                     progress=progress, command=command, usd=with_usd)
             paths[f"synth_{name}"] = d
+            if with_usd:
+                paths[f"usd_{name}"] = d / f"{scene}.usdc"
             _still(d / "ensemble.mp4", d / "ensemble_still.png", 0.5)
 
     rows = truth_table(tree_rec, tree_sum, boat_rec, boat_sum, 1.0 / BOAT_FPS)
@@ -217,6 +239,7 @@ def run_demo(out="demo_output", seed: int = 0, progress: bool = False, command=N
         "sampler": {"tree": tree_sum.get("sampler"), "boat": boat_sum.get("sampler")},
         "seed": seed,
         "draws": draws,
+        "usd": bool(usd),
     }
     (out / "demo_summary.json").write_text(json.dumps(result, indent=2, default=float), encoding="utf-8")
     (out / "truth_vs_posterior.txt").write_text(format_table(rows) + "\n", encoding="utf-8")

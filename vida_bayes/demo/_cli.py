@@ -60,5 +60,6 @@ def run(args) -> int:
     print(f"  boat fit        {p['boat_fit']}")
     print(f"  boat report     {p['boat_report']}")
     print(f"  boats batch     {p['synth_boats']}/ensemble.mp4")
+    print("  USD stages      " + (", ".join(p[k] for k in ("usd_shrub", "usd_boats") if k in p) or "none (pip install 'vida_bayes[usd]')"))
     print(f"  summary         {args.out}/demo_summary.json, {args.out}/truth_vs_posterior.txt")
     return 0

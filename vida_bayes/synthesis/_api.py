@@ -156,8 +156,19 @@ def _spread(traj, scene) -> dict:
             "sd_across_draws_max_over_frames": np.max(sd, axis=0).tolist()}
 
 
+def _usd_provenance(summary: dict, fit) -> dict:
+    """What a USD stage records of where its batch came from (``customLayerData["vida_bayes"]``)."""
+    inp = fit.summary.get("input", {})
+    return {"command": summary["provenance"]["command"], "vida_bayes": __version__, "fit_dir": summary["fit_dir"],
+            "input_path": inp.get("path"), "input_sha256": inp.get("sha256"),
+            "card": fit.summary.get("model", {}).get("card"), "fit_seed": fit.summary.get("seed"),
+            "scene": summary["scene"], "seed": summary["seed"], "phenomenon": summary["phenomenon"],
+            "phenomenon_draws": summary["phenomenon_draws"], "fps": summary["fps"], "t_start": summary["t_start"],
+            "scene_card": summary["scene_card"].get("path")}
+
+
 def synth(fit_dir, out, *, scene: str = "shrub", draws: int = 20, scene_card=None, video=None, seed: int = 0,
-          fps: float | None = None, progress: bool = False, command=None) -> dict:
+          fps: float | None = None, progress: bool = False, command=None, usd: bool = False) -> dict:
     """Drive a synthetic scene with posterior draws of a fit's phenomenon and write the batch.
 
     Parameters
@@ -178,6 +189,10 @@ def synth(fit_dir, out, *, scene: str = "shrub", draws: int = 20, scene_card=Non
         Chooses the draws and the scene's own randomness; same seed, same output.
     fps : float, optional
         Output frame rate without ``--video`` (default the fit's).
+    usd : bool
+        Also write the batch as a USD stage, ``<scene>.usdc``: one variant
+        per draw plus ``ensemble`` (:mod:`vida_bayes.synthesis.usd`).  Needs
+        ``usd-core``; checked before any work.
 
     Returns
     -------
@@ -187,6 +202,10 @@ def synth(fit_dir, out, *, scene: str = "shrub", draws: int = 20, scene_card=Non
     if scene not in SCENES:
         raise VidaInputError(f"--scene: unknown scene {scene!r}; choose one of {', '.join(SCENES)}")
     cls = SCENES[scene]
+    if usd:
+        from .usd import require_pxr
+
+        require_pxr()  # fail before any work when usd-core is missing
     card = load_scene_card(cls, scene_card)
     fit = read_fit(fit_dir, cls.needs)
     idx = select_draws(fit.n_draws, int(draws), seed)
@@ -243,6 +262,10 @@ def synth(fit_dir, out, *, scene: str = "shrub", draws: int = 20, scene_card=Non
         nc_attrs = {"scene": scene, "seed": int(seed), "fit_dir": str(Path(fit_dir)), "phenomenon": fit.kind,
                     "fps": fps_out, "tool": "vida_bayes"}
         write_trajectories(stage / "trajectories.nc", traj, obj, t_abs, idx, nc_attrs)
+        if usd:
+            from .usd import write_batch
+
+            write_batch(stage / f"{scene}.usdc", obj, traj, idx, fit.t_start, fps_out, _usd_provenance(summary, fit))
         csvs = []
         for d in range(len(idx)):
             write_text_atomic(stage / f"draw_{d}.csv", draw_csv(traj, obj, t_abs, d))
@@ -251,6 +274,8 @@ def synth(fit_dir, out, *, scene: str = "shrub", draws: int = 20, scene_card=Non
         clips = _render(stage, obj, traj, frames, n_frames, fps_out, (w, h), card["render"]["ensemble_alpha"],
                         label, idx, progress)
         summary["files"] = {"trajectories": "trajectories.nc", "csv": csvs, "clips": clips}
+        if usd:
+            summary["files"]["usd"] = f"{scene}.usdc"
         if check.get("available"):
             plot_fig10(check, stage / "fig10_check.png", fit.summary.get("model", {}).get("signal_units", "px"))
             summary["files"]["fig10_check"] = "fig10_check.png"

@@ -20,6 +20,8 @@ def register(sub) -> None:
                    help="composite over this video (the one the fit was tracked from: same rate, covering the fit)")
     p.add_argument("--seed", type=int, default=0, help="random seed: draw selection and scene randomness (default 0)")
     p.add_argument("--fps", type=float, default=None, help="output frame rate without --video (default the fit's)")
+    p.add_argument("--usd", action="store_true",
+                   help="also write <scene>.usdc: a USD stage with one variant per draw plus 'ensemble' (needs usd-core)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, metavar="DIR", help="folder to write")
     p.set_defaults(func=run)
@@ -29,7 +31,8 @@ def run(args) -> int:
     from ._api import synth
 
     s = synth(args.fit_dir, args.out, scene=args.scene, draws=args.draws, scene_card=args.scene_card,
-              video=args.video, seed=args.seed, fps=args.fps, progress=not args.no_progress, command=args._argv)
+              video=args.video, seed=args.seed, fps=args.fps, progress=not args.no_progress, command=args._argv,
+              usd=args.usd)
     print(f"{s['scene']}: {s['n_draws']} draws x {s['n_frames']} frames at {s['fps']:.4g} fps, "
           f"{s['frame_size'][0]}x{s['frame_size'][1]} px")
     chk = s["fig10_check"]
