@@ -223,6 +223,12 @@ def test_boats_stage_transforms_follow_heave_pitch_roll(boats_out):
                 hull = UsdGeom.Mesh(stage.GetPrimAtPath(f"/VIDA/draw_{d}/boat_{i}/hull"))
                 pts = np.asarray(hull.GetPointsAttr().Get())
                 assert pts[:, 2].min() == pytest.approx(-b["draft_m"]) and pts[:, 0].max() == pytest.approx(b["length_m"] / 2)
+                from pxr import UsdShade
+
+                mat = UsdShade.MaterialBindingAPI(hull.GetPrim()).ComputeBoundMaterial()[0]
+                shader = UsdShade.Shader(stage.GetPrimAtPath(mat.GetPath().AppendChild("surface")))
+                assert shader.GetIdAttr().Get() == "UsdPreviewSurface"
+                np.testing.assert_allclose(shader.GetInput("diffuseColor").Get(), np.array(b["color"]) / 255, rtol=1e-6)
     assert np.ptp(ds["pitch"].values) > 1e-3
 
 

@@ -40,5 +40,6 @@ def run(args) -> int:
         print(f"Fig. 10 check: correlation {chk['correlation']:.3f} between the re-driven tree (median) and the observed one")
     for w in s["warnings"]:
         print(f"  warning: {w}")
-    print(f"wrote {args.out}/trajectories.nc, draw_<k>.csv, draw_<k>.mp4, ensemble.mp4, synth_summary.json")
+    print(f"wrote {args.out}/trajectories.nc, draw_<k>.csv, draw_<k>.mp4, ensemble.mp4, synth_summary.json"
+          + (f", {s['files']['usd']}" if "usd" in s["files"] else ""))
     return 0

@@ -116,3 +116,28 @@ def save(stage, path) -> None:
     """Write the stage's root layer to ``path`` (format from its extension: ``.usdc`` binary, ``.usda`` text)."""
     if not stage.GetRootLayer().Export(str(path)):
         raise VidaInputError(f"USD could not write '{path}'; check the folder is writable and the name ends in .usd, .usda or .usdc")
+
+
+def bind_colour(prim, rgb, name: str) -> None:
+    """Give ``prim`` the card colour ``rgb`` (0..255): ``displayColor`` and a bound ``UsdPreviewSurface`` material.
+
+    The material ``/VIDA/looks/<name>`` is made once per stage and shared
+    (renderers ignore ``displayColor``; Blender, Houdini and Omniverse read
+    ``UsdPreviewSurface``).  Colours are the card's values / 255, as linear.
+    """
+    from pxr import Gf, Sdf, UsdGeom, UsdShade, Vt
+
+    colour = Gf.Vec3f(*(float(c) / 255.0 for c in rgb))
+    UsdGeom.Gprim(prim).CreateDisplayColorAttr(Vt.Vec3fArray([colour]))
+    stage = prim.GetStage()
+    path = f"{ROOT}/looks/{name}"
+    mat = UsdShade.Material.Get(stage, path)
+    if not mat:
+        UsdGeom.Scope.Define(stage, f"{ROOT}/looks")
+        mat = UsdShade.Material.Define(stage, path)
+        shader = UsdShade.Shader.Define(stage, f"{path}/surface")
+        shader.CreateIdAttr("UsdPreviewSurface")
+        shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(colour)
+        shader.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(0.6)
+        mat.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
+    UsdShade.MaterialBindingAPI.Apply(prim).Bind(mat)

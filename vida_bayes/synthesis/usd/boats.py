@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._stage import set_samples, vida_attr
+from ._stage import bind_colour, set_samples, vida_attr
 
 
 def hull_mesh(length: float, beam: float, draft: float, height: float):
@@ -59,7 +59,6 @@ def add_draw(stage, path: str, scene, traj: dict, d: int, tc: np.ndarray) -> Non
         boat.AddRotateZOp(opSuffix="heading").Set(float(b["heading_deg"]))
         set_samples(boat.AddRotateYOp(opSuffix="pitch"), tc, pitch_deg)
         set_samples(boat.AddRotateXOp(opSuffix="roll"), tc, roll_deg)
-        color = Vt.Vec3fArray([Gf.Vec3f(*(c / 255.0 for c in b["color"]))])
         pts, counts, idx = hull_mesh(b["length_m"], b["beam_m"], b["draft_m"], b["height_m"])
         hull = UsdGeom.Mesh.Define(stage, f"{path}/boat_{i}/hull")
         hull.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(pts))
@@ -67,7 +66,7 @@ def add_draw(stage, path: str, scene, traj: dict, d: int, tc: np.ndarray) -> Non
         hull.CreateFaceVertexIndicesAttr(Vt.IntArray(idx))
         hull.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
         hull.CreateExtentAttr(Vt.Vec3fArray.FromNumpy(np.stack([pts.min(axis=0), pts.max(axis=0)])))
-        hull.CreateDisplayColorAttr(color)
+        bind_colour(hull.GetPrim(), b["color"], f"boat_{i}")
         if b["mast_m"] > 0:
             radius = 0.04 * b["beam_m"]
             mast = UsdGeom.Cylinder.Define(stage, f"{path}/boat_{i}/mast")
@@ -77,7 +76,7 @@ def add_draw(stage, path: str, scene, traj: dict, d: int, tc: np.ndarray) -> Non
             mast.CreateExtentAttr(Vt.Vec3fArray([Gf.Vec3f(-radius, -radius, -b["mast_m"] / 2),
                                                  Gf.Vec3f(radius, radius, b["mast_m"] / 2)]))
             mast.AddTranslateOp().Set(Gf.Vec3d(0.0, 0.0, b["height_m"] - b["draft_m"] + b["mast_m"] / 2))
-            mast.CreateDisplayColorAttr(color)
+            bind_colour(mast.GetPrim(), b["color"], f"boat_{i}")
         eta = vida_attr(boat.GetPrim(), "eta", Sdf.ValueTypeNames.Float, "m",
                         "posterior wave elevation eta(t) at this boat (this draw), up positive")
         set_samples(eta, tc, traj["eta"].values[d, :, i])

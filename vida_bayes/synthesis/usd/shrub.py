@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from .._physics import beam_shape
-from ._stage import set_samples, vida_attr
+from ._stage import bind_colour, set_samples, vida_attr
 
 
 def branch_frames(scene):
@@ -39,7 +39,7 @@ def branch_points(scene, tips: np.ndarray, i: int) -> np.ndarray:
 
 def add_draw(stage, path: str, scene, traj: dict, d: int, tc: np.ndarray) -> None:
     """Author draw ``d``'s branches under ``path`` (an Xform) with one sample per time code ``tc``."""
-    from pxr import Gf, Sdf, UsdGeom, Vt
+    from pxr import Sdf, UsdGeom, Vt
 
     tips = traj["tip_displacement"].values[d]  # (F, B)
     for i, b in enumerate(scene.items):
@@ -49,7 +49,7 @@ def add_draw(stage, path: str, scene, traj: dict, d: int, tc: np.ndarray) -> Non
         curve.CreateCurveVertexCountsAttr(Vt.IntArray([scene.p["segments"] + 1]))
         curve.CreateWidthsAttr(Vt.FloatArray([float(b["diameter_m"])]))
         curve.SetWidthsInterpolation(UsdGeom.Tokens.constant)
-        curve.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*(c / 255.0 for c in b["color"]))]))
+        bind_colour(curve.GetPrim(), b["color"], f"branch_{i}")
         pts = branch_points(scene, tips[:, i], i).astype(np.float32)
         half = np.float32(b["diameter_m"] / 2)
         lo, hi = pts.min(axis=1) - half, pts.max(axis=1) + half

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._stage import set_samples, vida_attr
+from ._stage import bind_colour, set_samples, vida_attr
 
 
 def flake_points(traj: dict, d: int) -> np.ndarray:
@@ -23,13 +23,13 @@ def flake_points(traj: dict, d: int) -> np.ndarray:
 
 def add_draw(stage, path: str, scene, traj: dict, d: int, tc: np.ndarray) -> None:
     """Author draw ``d``'s flakes under ``path`` (an Xform) with one sample per time code ``tc``."""
-    from pxr import Gf, Sdf, UsdGeom, Vt
+    from pxr import Sdf, UsdGeom, Vt
 
     pts = flake_points(traj, d)
     n = pts.shape[1]
     width = np.full(n, 2 * scene.p["radius_px"] / scene.p["pixels_per_metre"], dtype=np.float32)
     flakes = UsdGeom.Points.Define(stage, f"{path}/flakes")
-    flakes.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*(c / 255.0 for c in scene.p["color"]))]))
+    bind_colour(flakes.GetPrim(), scene.p["color"], "flake")
     flakes.SetWidthsInterpolation(UsdGeom.Tokens.vertex)
     half = width[0] / 2
     set_samples(flakes.CreatePointsAttr(), tc, pts, Vt.Vec3fArray.FromNumpy)
