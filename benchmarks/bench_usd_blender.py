@@ -84,7 +84,7 @@ BLENDER_SCRIPT = textwrap.dedent(
             sc.camera = cam
             sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
             sun.data.energy = 3.0
-            sun.rotation_euler = (math.radians(50), 0, math.radians(30))
+            sun.rotation_euler = tuple(math.radians(a) for a in job["sun_rotation_deg"])
             sc.collection.objects.link(sun)
             world = bpy.data.worlds.new("sky")
             world.use_nodes = True
@@ -105,6 +105,20 @@ BLENDER_SCRIPT = textwrap.dedent(
             bpy.ops.render.render(write_still=True)
             out["render"] = {"engine": engine, "seconds": time.perf_counter() - t0, "frame": job["render_frame"],
                              "resolution": job["resolution"], "samples": job["samples"]}
+    if job.get("shrub"):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        bpy.ops.wm.usd_import(filepath=job["shrub"], set_frame_range=True)
+        sc = bpy.context.scene
+        tips = {}
+        for obj in bpy.data.objects:
+            if obj.name.split(".")[0] == "branch_0" and draw_of(obj) is not None:
+                per = {}
+                for f in job["shrub_frames"]:
+                    sc.frame_set(f)
+                    ev = obj.evaluated_get(bpy.context.evaluated_depsgraph_get())
+                    per[str(f)] = list(ev.data.points[len(ev.data.points) - 1].position)
+                tips[str(draw_of(obj))] = {"type": obj.type, "tip": per}
+        out["shrub"] = {"frame_start": sc.frame_start, "frame_end": sc.frame_end, "branch_0": tips}
     json.dump(out, open(sys.argv[2], "w"), indent=1)
     '''
 )
@@ -154,9 +168,14 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--stage", required=True, type=Path, help="a boats.usdc written by 'vida synth --scene boats --usd'")
     ap.add_argument("--blender-python", required=True, help="Python of a venv with 'pip install bpy'")
+    ap.add_argument("--shrub-stage", type=Path, default=None,
+                    help="also import a shrub.usdc and compare branch_0's animated tip (BasisCurves points) per draw")
     ap.add_argument("--out", type=Path, default=Path("reports/usd"))
     ap.add_argument("--resolution", default="480,270")
     ap.add_argument("--samples", type=int, default=16)
+    ap.add_argument("--camera", type=float, nargs=3, default=[14.0, -42.0, 6.0], help="camera position (m)")
+    ap.add_argument("--look-at", type=float, nargs=3, default=[14.0, 12.0, 0.5], help="point the camera looks at (m)")
+    ap.add_argument("--sun", type=float, nargs=3, default=[-50.0, 0.0, 20.0], help="sun rotation, XYZ Euler (degrees)")
     args = ap.parse_args(argv)
 
     stage, expect, variants = expected_transforms(args.stage, [])
@@ -170,7 +189,17 @@ def main(argv=None) -> int:
         selectors[name] = str(selector_layer(args.stage, stage, name, work / f"variant_{name}.usda"))
     job = {"selectors": selectors, "frames": frames, "render_frame": int(start + (end - start) // 2),
            "png": str((args.out / "usd_blender_ensemble.png").resolve()), "resolution": [int(v) for v in args.resolution.split(",")],
-           "samples": args.samples, "camera": [12.0, -42.0, 9.0], "look_at": [15.0, 12.0, 1.0]}
+           "samples": args.samples, "camera": args.camera, "look_at": args.look_at,
+           "sun_rotation_deg": args.sun}
+    if args.shrub_stage:
+        from pxr import Usd
+
+        sh = Usd.Stage.Open(str(args.shrub_stage))
+        s0, s1 = sh.GetStartTimeCode(), sh.GetEndTimeCode()
+        job["shrub"], job["shrub_frames"] = str(args.shrub_stage.resolve()), [int(s0), int((s0 + s1) // 2), int(s1)]
+        shrub_expect = {p.GetName().split("_")[1]: {str(f): list(p.GetChild("branch_0").GetAttribute("points").Get(f)[-1])
+                                                    for f in job["shrub_frames"]}
+                        for p in sh.GetDefaultPrim().GetChildren() if p.GetName().startswith("draw_")}
     jf, rf = work / "job.json", work / "result.json"
     jf.write_text(json.dumps(job))
     script = work / "blender_job.py"
@@ -206,6 +235,15 @@ def main(argv=None) -> int:
                "variants": rows, "worst_matrix_diff": worst, "render": res.get("render"), "wall_s": wall,
                "custom_properties_seen": res["variants"]["ensemble"]["custom_properties"],
                "command": " ".join(sys.argv)}
+    if args.shrub_stage:
+        got = res.get("shrub", {}).get("branch_0", {})
+        sd = [float(np.max(np.abs(np.array(got[d]["tip"][f]) - np.array(v)))) if d in got else np.inf
+              for d, per in shrub_expect.items() for f, v in per.items()]
+        summary["shrub"] = {"stage": str(args.shrub_stage), "stage_bytes": args.shrub_stage.stat().st_size,
+                            "draws_in_blender": sorted(int(d) for d in got), "blender_types": sorted({g["type"] for g in got.values()}),
+                            "frame_range": [res["shrub"]["frame_start"], res["shrub"]["frame_end"]],
+                            "frames_compared": job["shrub_frames"], "max_abs_tip_diff_m": max(sd)}
+        worst = max(worst, max(sd))
     (args.out / "bench_usd_blender.json").write_text(json.dumps(summary, indent=1))
     lines = [f"Blender {res['blender']} imported `{args.stage}` ({summary['stage_bytes'] / 1e6:.2f} MB), "
              f"stage frames {start:g}-{end:g} at {summary['stage_fps']:g} fps.", "",
@@ -218,6 +256,12 @@ def main(argv=None) -> int:
         rr = res["render"]
         lines += ["", f"Ensemble frame {rr['frame']} rendered with {rr['engine']} ({rr['samples']} samples, "
                       f"{rr['resolution'][0]}x{rr['resolution'][1]}) in {rr['seconds']:.1f} s: `usd_blender_ensemble.png`."]
+    if args.shrub_stage:
+        sh = summary["shrub"]
+        lines += ["", f"Shrub `{sh['stage']}` ({sh['stage_bytes'] / 1e6:.1f} MB): Blender made {sh['blender_types']} objects "
+                      f"for branch_0 of draws {sh['draws_in_blender']}, frame range {sh['frame_range'][0]}-{sh['frame_range'][1]}; "
+                      f"the animated tip vertex at frames {sh['frames_compared']} differs from pxr's by at most "
+                      f"{sh['max_abs_tip_diff_m']:.1e} m."]
     (args.out / "bench_usd_blender.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0 if worst < 1e-4 else 1

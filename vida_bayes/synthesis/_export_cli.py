@@ -8,7 +8,7 @@ def register(sub) -> None:
         help="write a fit's posterior wind or wave draws as animation data (USD) for other tools",
         description="Write the posterior draws of the fit's phenomenon (wind speed V(t) or wave elevation eta(t)) "
         "as time-sampled attributes on one prim of a USD stage (vida:windSpeed:draw_<k> or vida:eta:draw_<k>, "
-        "with the median and the 5%%/95%% quantiles), timed at the fit's frame rate, for artists who bring "
+        "with the median and the 5 %/95 % quantiles), timed at the fit's frame rate, for artists who bring "
         "their own objects. The draws are those 'vida synth' picks with the same --draws and --seed.",
     )
     p.add_argument("fit_dir", metavar="FIT_DIR", help="fit folder written by 'vida fit' (with a phenomenon)")
