@@ -139,6 +139,12 @@ def _check_timing(stage, ds, fps):
     return stage.GetStartTimeCode() + np.arange(ds.sizes["frame"])
 
 
+def test_demo_sees_usd_core():
+    from vida_bayes.demo import usd_available
+
+    assert usd_available()
+
+
 def _validate(stage):
     """Every registered UsdValidation validator, through one ValidationContext; the error messages."""
     UsdValidation = pytest.importorskip("pxr.UsdValidation", reason="this usd-core has no UsdValidation (added in 25.05)")
@@ -335,6 +341,9 @@ def test_without_usd_core_one_line_and_no_output(wind_fit, tmp_path, capsys, mon
     _one_line_error(capsys, ["export", str(wind_fit), "--usd", "--out", str(tmp_path / "w.usdc")],
                     "pip install 'vida_bayes[usd]'")
     assert not list(tmp_path.iterdir())
+    from vida_bayes.demo import usd_available
+
+    assert not usd_available()  # the demo then writes its batches without USD
 
 
 def test_export_bad_inputs(wind_fit, tmp_path, capsys):
