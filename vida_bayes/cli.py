@@ -21,7 +21,7 @@ STAGES = (
     "vida_bayes.fit._cli",
     "vida_bayes.report._cli",
     "vida_bayes.synthesis._cli",
-    "vida_bayes.synthesis._export_cli",
+    "vida_bayes.export._cli",
     "vida_bayes.calibration._cli",
     "vida_bayes.demo._cli",
 )

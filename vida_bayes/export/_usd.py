@@ -1,4 +1,4 @@
-"""``vida export`` as a function: a fit's posterior phenomenon draws as animation data for other tools."""
+"""``vida export --usd`` as a function: a fit's posterior phenomenon draws as a USD stage."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -7,7 +7,7 @@ import numpy as np
 
 from .. import __version__
 from .._errors import VidaInputError
-from ._fit import read_fit, select_draws
+from ..synthesis._fit import read_fit, select_draws
 
 _VAR = {"wind": "wind_speed", "waves": "eta"}
 
@@ -33,7 +33,7 @@ def export_usd(fit_dir, out, *, draws: int = 20, seed: int = 0, command=None) ->
         ``n_samples``, ``fps``, ``t_start``.  The stage's layout is in
         :mod:`vida_bayes.synthesis.usd`.
     """
-    from .usd import require_pxr, write_phenomenon
+    from ..synthesis.usd import require_pxr, write_phenomenon
 
     require_pxr()  # fail before reading anything when usd-core is missing
     out = Path(out)

@@ -21,7 +21,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from .._errors import VidaInputError
-    from ._export import export_usd
+    from ._usd import export_usd
 
     if not args.usd:
         raise VidaInputError("choose the format to export: --usd (the one supported so far)")
