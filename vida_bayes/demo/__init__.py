@@ -17,7 +17,9 @@ Stages, each timed (wall seconds, in ``demo_summary.json`` and printed):
 5. **report** -- :func:`vida_bayes.report.make_report` for both fits.
 6. **synth** -- :func:`vida_bayes.synthesize`: a shrub and a snow
    batch over the tree video, a boats batch over the boat video (8 draws each
-   by default).
+   by default); the shrub and boats batches also as USD stages
+   (``shrub.usdc``, ``boats.usdc``: one variant per draw) when ``usd-core``
+   is installed.
 
 Everything is written under ``out``; :func:`truth_table` compares the truth
 with the posterior's 90 % interval.  The wave height is compared with the
@@ -25,7 +27,7 @@ truth computed over the band the hull can see (the fit's
 ``visible_band_hz``): outside it the elevation is only its prior.
 """
 from ._render import cantilever_shape, render_boat, render_tree
-from ._run import BOAT_DURATION, BOAT_FPS, TREE_DURATION, TREE_FPS, run_demo
+from ._run import BOAT_DURATION, BOAT_FPS, TREE_DURATION, TREE_FPS, run_demo, usd_available
 from ._truth import covered, format_table, realised_peak_period, truth_table, visible_band_height
 
 __all__ = [
@@ -41,5 +43,6 @@ __all__ = [
     "render_tree",
     "run_demo",
     "truth_table",
+    "usd_available",
     "visible_band_height",
 ]

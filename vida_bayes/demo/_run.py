@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._errors import VidaInputError
 from ..cards import load_card
 from ..fit import fit_tracks
 from ..report import make_report
@@ -49,9 +50,26 @@ class _Stages:
         return _T()
 
 
+def usd_available() -> bool:
+    """Whether Pixar's ``pxr`` modules (``usd-core``) can be imported."""
+    from ..synthesis.usd import require_pxr
+
+    try:
+        require_pxr()
+    except VidaInputError:  # not installed
+        return False
+    return True
+
+
 def run_demo(out="demo_output", seed: int = 0, progress: bool = False, command=None, draws: int = 8,
-             log=print) -> dict:
-    """Run the whole demo into ``out``; returns ``{"rows", "times", "paths", "summaries"}``."""
+             log=print, usd: bool | None = None) -> dict:
+    """Run the whole demo into ``out``; returns ``{"rows", "times", "paths", "summaries"}``.
+
+    ``usd``: also write the shrub and boats batches as USD stages; ``None``
+    (default) does so when ``usd-core`` is installed.
+    """
+    if usd is None:
+        usd = usd_available()
     out = Path(out)
     tree_dir, boat_dir = out / "tree", out / "boat"
     tree_dir.mkdir(parents=True, exist_ok=True)
@@ -107,9 +125,12 @@ def run_demo(out="demo_output", seed: int = 0, progress: bool = False, command=N
                                        ("boats", paths["boat_fit"], paths["boat_video"], "boats")):
         with stage(f"synth {name}"):
             d = (tree_dir if scene != "boats" else boat_dir) / f"synth_{name}"
+            with_usd = usd and scene in ("shrub", "boats")
             synth_sums[name] = synthesize(fitdir, d, scene=scene, draws=draws, video=video, seed=seed,
-                                          progress=progress, command=command)
+                                          progress=progress, command=command, usd=with_usd)
             paths[f"synth_{name}"] = d
+            if with_usd:
+                paths[f"usd_{name}"] = d / f"{scene}.usdc"
             _still(d / "ensemble.mp4", d / "ensemble_still.png", 0.5)
 
     rows = truth_table(tree_rec, tree_sum, boat_rec, boat_sum, 1.0 / BOAT_FPS)
@@ -125,6 +146,7 @@ def run_demo(out="demo_output", seed: int = 0, progress: bool = False, command=N
         "sampler": {"tree": tree_sum.get("sampler"), "boat": boat_sum.get("sampler")},
         "seed": seed,
         "draws": draws,
+        "usd": bool(usd),
     }
     (out / "demo_summary.json").write_text(json.dumps(result, indent=2, default=float), encoding="utf-8")
     (out / "truth_vs_posterior.txt").write_text(format_table(rows) + "\n", encoding="utf-8")

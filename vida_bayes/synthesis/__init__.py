@@ -4,9 +4,10 @@
 turns each selected draw of the wind ``V(t)`` or wave elevation ``eta(t)`` into
 the trajectory of a synthetic scene with its own physics (``scenes/``), writes
 the trajectories (``trajectories.nc``, ``draw_<k>.csv``) and renders one clip
-per draw plus an ensemble clip where the posterior spread shows.  The physics
-is array-first in ``_physics.py``; OpenCV and matplotlib are imported only
-when rendering.
+per draw plus an ensemble clip where the posterior spread shows; with
+``--usd`` also a USD stage with one variant per draw (``usd/``, needs
+``usd-core``).  The physics is array-first in ``_physics.py``; OpenCV,
+matplotlib and pxr are imported only when used.
 """
 from __future__ import annotations
 
