@@ -14,10 +14,11 @@ from pathlib import Path
 import numpy as np
 
 from ._errors import VidaInputError
+from ._resources import models_dir
 from .priors import Prior, parse_prior
 
-#: Folder of the cards shipped with the project.
-MODELS_DIR = Path(__file__).resolve().parent.parent / "models"
+#: Folder of the cards shipped with the project (``models/``, installed as ``vida_bayes.models``).
+MODELS_DIR = models_dir()
 
 #: ``auto``: the tapered Whittle likelihood, switched to the debiased one when the resonance is
 #: narrow for the record (see :data:`vida_bayes.fit.run.AUTO_DEBIAS_DECAYS`).
@@ -118,6 +119,8 @@ class Card:
     #: sampled coordinates the sandwich map holds fixed, acting on the others given them (``[likelihood]
     #: sandwich_conditional_on``; see :func:`vida_bayes.fit.likelihood.sandwich_draw_map`)
     sandwich_conditional_on: tuple = ()
+    #: ``--set`` overrides applied over the card file, dotted key -> value (:mod:`vida_bayes.card_set`)
+    overrides: dict = field(default_factory=dict)
 
     def lowest_frequency_hz(self) -> float:
         """Lowest natural frequency the prior allows (Hz)."""

@@ -23,6 +23,7 @@ STAGES = (
     "vida_bayes.synthesis._cli",
     "vida_bayes.calibration._cli",
     "vida_bayes.demo._cli",
+    "vida_bayes.cards_cli",
 )
 
 

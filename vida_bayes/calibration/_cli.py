@@ -22,7 +22,9 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="run seed; simulation i uses SeedSequence([seed, i]) (default 0)")
     p.add_argument("--duration", type=float, default=60.0, help="simulated record length in seconds (default 60)")
     p.add_argument("--fps", type=float, default=30.0, help="simulated frame rate (default 30)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="change a card key, dotted (repeatable), e.g. --set phenomenon.branch_length_px=600")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar or progress lines")
     p.add_argument("--out", required=True, help="run folder (created; reused to continue a run)")
     p.set_defaults(func=run)
 
@@ -36,9 +38,9 @@ def run(args) -> int:
     import signal
 
     from .._interrupts import preload
-    from ..cards import load_card
+    from ..card_set import load_card_with, parse_assignments
 
-    card = load_card(args.model)  # card errors before any work
+    card = load_card_with(args.model, parse_assignments(args.set))  # card errors before any work
     preload()
     stop_requested = []
 

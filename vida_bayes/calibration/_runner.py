@@ -377,6 +377,7 @@ def run_calibration(
 
         provenance = {
             "command": " ".join(command) if command else None,
+            "card_set": dict(card.overrides),
             "executor": executor,
             "this_invocation": {"new_simulations": n_new, "wall_time_s": wall, "interrupted": interrupted},
         }

@@ -34,15 +34,17 @@ def register(sub) -> None:
     p.add_argument("--rest", help="rest position X or X,SD in signal units (default: the card's rule)")
     p.add_argument("--reference-wind", help="MEAN,SD in m/s: a measured mean wind speed (wind cards) that narrows kappa")
     p.add_argument("--f0-range", help="LOW,HIGH in Hz: replace the card's prior on f0 by log-uniform over it")
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="change a card key, dotted (repeatable), e.g. --set phenomenon.branch_length_px=600")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar or progress lines")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from ..cards import load_card
+    from ..card_set import load_card_with, parse_assignments
     from .api import fit
 
-    card = load_card(args.model)  # card errors before any work
+    card = load_card_with(args.model, parse_assignments(args.set))  # card errors before any work
     if args.method != "paper":
         from .._interrupts import preload
 

@@ -76,7 +76,7 @@ def write_fit_folder(result: FitResult, out, signal=None, n_force_draws: int = 2
         "paper": paper.as_dict(),
         "units": R.UNITS,
         "warnings": list(result.warnings),
-        "provenance": R.provenance(command),
+        "provenance": {**R.provenance(command), "card_set": dict(model.card.overrides)},
     }
     if signal is not None and signal.n_invalid:
         summary["warnings"].append(

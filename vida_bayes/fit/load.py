@@ -104,11 +104,14 @@ def load_fit(fit_dir) -> FitFolder:
         from ..cards import load_card
         from .model import OscillatorModel
 
+        from ..card_set import card_set_from_summary, load_card_with
+
         card_ref = summary["model"].get("path") or summary["model"]["card"]
         try:
             card = load_card(card_ref)
         except VidaInputError:
             card = load_card(summary["model"]["card"])
+        card = load_card_with(card, card_set_from_summary(summary))  # the fit's --set overrides
         y = np.asarray(idata.observed_data["y"].values, dtype=float)
         model = OscillatorModel(y, float(attrs["dt"]), card)
         post = idata.posterior

@@ -187,6 +187,7 @@ def write_simulation(rec: SimulatedRecord, out, card: Card, seed: int, command=N
         write_text_atomic(stage / "truth_force.csv", format_table(cols))
         truth = {
             "card": card.name,
+            "card_set": dict(card.overrides),
             "seed": int(seed),
             "command": " ".join(command) if command else None,
             "n_samples": n,

@@ -16,14 +16,16 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--from-prior", action="store_true", help="draw the truth from the card's prior instead of [simulate]")
     p.add_argument("--out", required=True, help="folder to write")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="change a card key, dotted (repeatable), e.g. --set phenomenon.branch_length_px=600")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from ..cards import load_card
+    from ..card_set import load_card_with, parse_assignments
     from ._card import simulate, write_simulation
 
-    card = load_card(args.model)
+    card = load_card_with(args.model, parse_assignments(args.set))
     rec, _ = simulate(card, args.duration, args.fps, args.seed, from_prior=args.from_prior)
     write_simulation(rec, args.out, card, args.seed, command=args._argv)
     p = rec.params

@@ -18,9 +18,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .._errors import VidaInputError
+from .._resources import scenes_dir
 
 #: Folder of the shipped scene cards.
-SCENE_DIR = Path(__file__).resolve().parents[2] / "models" / "scenes"
+SCENE_DIR = scenes_dir()
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,1 @@
+"""The model cards shipped with vida_bayes (installed as ``vida_bayes.models``; read them here)."""
