@@ -7,6 +7,7 @@ maps that folder into the package, so wheels carry them and ``importlib.resource
 from setuptools import find_packages, setup
 
 setup(
-    packages=[*find_packages(include=["vida_bayes", "vida_bayes.*"]), "vida_bayes.models", "vida_bayes.models.scenes"],
+    packages=[*find_packages(include=["vida_bayes", "vida_bayes.*"]), "vida_bayes.report.templates",
+              "vida_bayes.models", "vida_bayes.models.scenes"],
     package_dir={"vida_bayes.models": "models"},
 )

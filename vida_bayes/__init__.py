@@ -10,6 +10,10 @@ stays cheap (OpenCV and matplotlib are imported only where used).
 from __future__ import annotations
 
 import importlib
+import warnings
+
+# ArviZ 0.x announces its coming refactor once a day on import; our users cannot act on it
+warnings.filterwarnings("ignore", message=r"\s*ArviZ is undergoing a major refactor", category=FutureWarning)
 
 __version__ = "0.1.0"
 
@@ -31,6 +35,9 @@ _EXPORTS = {
     "whittle_loglike": "vida_bayes.fit.likelihood",
     "fit": "vida_bayes.fit",
     "force_draws": "vida_bayes.fit.force",
+    "fit_signal": "vida_bayes.api",
+    "open_fit": "vida_bayes.api",
+    "Fit": "vida_bayes.api",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

@@ -16,7 +16,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import sys
 from pathlib import Path
 
 from .._errors import VidaInputError
@@ -344,9 +343,9 @@ def run_calibration(
 
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from .._progress import progress_bar
 
-        bar = tqdm(total=n_sims, initial=len(done), desc="vida calibrate", unit="sim", file=sys.stderr, dynamic_ncols=True)
+        bar = progress_bar(total=n_sims, initial=len(done), desc="vida calibrate", unit="sim", leave=True)
     n_new = n_fail = 0
     t0 = time.perf_counter()
     interrupted = False

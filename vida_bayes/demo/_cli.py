@@ -1,7 +1,6 @@
 """``vida demo``: argument parser and runner."""
 from __future__ import annotations
 
-import sys
 
 
 def register(sub) -> None:
@@ -18,6 +17,7 @@ def register(sub) -> None:
     p.add_argument("--out", default="demo_output", help="folder to write (default demo_output)")
     p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     p.add_argument("--draws", type=int, default=8, help="posterior draws per synthetic batch (default 8)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars or progress lines")
     p.set_defaults(func=run)
 
 
@@ -32,7 +32,7 @@ def run(args) -> int:
     preload()  # Ctrl-C then never lands inside an import the fits would make
     print("vida demo: rendering two synthetic videos with known truth, then track -> fit -> report -> synth",
           flush=True)
-    res = run_demo(args.out, seed=args.seed, progress=sys.stderr.isatty(), command=args._argv, draws=args.draws,
+    res = run_demo(args.out, seed=args.seed, progress=not args.no_progress, command=args._argv, draws=args.draws,
                    log=lambda m: print("  " + m, flush=True))
     p, tr = res["paths"], res["tracking"]
     print("\ntruth against the posterior's 90% credible interval:")

@@ -1,7 +1,6 @@
 """``vida fit``: the argument parser and its runner."""
 from __future__ import annotations
 
-import sys
 
 from .._errors import VidaInputError
 
@@ -62,7 +61,7 @@ def run(args) -> int:
         force_draws=args.force_draws if args.method == "bayes" else 0,
         rest=args.rest,
         f0_range=f0_range,
-        progress=not args.no_progress and sys.stderr.isatty(),
+        progress=not args.no_progress,
         command=args._argv,
         reference_wind=reference,
     )

@@ -226,6 +226,10 @@ def fit(
     if f0_range is not None:
         card_obj = _with_f0_range(card_obj, f0_range)
     sig = read_signal(tracks, column=signal, fps=fps)
+    if f0_range is not None:  # the range asked for is used as given: a record too short for it is refused
+        from .run import check_record
+
+        check_record(card_obj, len(sig.y), sig.dt)
     rest_spec = parse_rest(rest) if isinstance(rest, str) or rest is None else rest
     if force_draws < 0:
         raise VidaInputError("--force-draws must be >= 0")

@@ -20,6 +20,8 @@ from .sampler import SamplerRun, find_map, find_stuck_walkers, initial_ball, lap
 
 #: Minimum number of natural periods of the prior's lowest frequency in a record.
 MIN_CYCLES = 8.0
+#: Relative slack on ``MIN_CYCLES``: a card's bound written to four digits (0.2 Hz as 1.2566 rad/s) still counts.
+CYCLES_RTOL = 1e-3
 
 
 @dataclass
@@ -119,15 +121,48 @@ class FitResult:
 AUTO_DEBIAS_DECAYS = 15.0
 
 
+def fit_prior_to_record(card: Card, n: int, dt: float) -> tuple[Card, list]:
+    """Raise a log-uniform prior's lowest ``f0`` to what the record supports (``MIN_CYCLES`` cycles).
+
+    A record of duration ``T`` holds ``T f`` cycles of a frequency ``f``; below ``MIN_CYCLES``
+    cycles a resonance is not resolved from the force spectrum's slope.  When the card's prior
+    reaches lower, its lower bound becomes ``MIN_CYCLES / T`` (the upper bound stays), and a
+    warning says so.  Cards whose prior is not log-uniform, or whose upper bound is below the new
+    lower one, are returned unchanged (:func:`check_record` then refuses the record).
+
+    Returns
+    -------
+    (Card, list of str)
+        The card to fit with, and the warnings (empty when nothing changed).
+    """
+    duration = n * dt
+    prior = card.priors["omega0"]
+    f_lo = card.lowest_frequency_hz()
+    if duration * f_lo >= MIN_CYCLES * (1 - CYCLES_RTOL) or prior.dist != "loguniform":
+        return card, []
+    new_lo = 2 * np.pi * MIN_CYCLES / duration
+    if new_lo >= prior.b:
+        return card, []
+    import dataclasses
+
+    from ..priors import Prior
+
+    priors = {**card.priors, "omega0": Prior("omega0", "loguniform", new_lo, prior.b)}
+    note = (f"the record ({duration:.3g} s) is short for the prior's lowest frequency {f_lo:.3g} Hz: the prior on f0 "
+            f"starts at {new_lo / (2 * np.pi):.3g} Hz instead ({MIN_CYCLES:g} cycles in the record); "
+            "--f0-range LOW,HIGH chooses the range")
+    return dataclasses.replace(card, priors=priors), [note]
+
+
 def check_record(card: Card, n: int, dt: float) -> None:
     """Refuse records too short for the prior's lowest frequency."""
     duration = n * dt
     f_lo = card.lowest_frequency_hz()
     cycles = duration * f_lo
-    if cycles < MIN_CYCLES:
+    if cycles < MIN_CYCLES * (1 - CYCLES_RTOL):
         raise VidaInputError(
             f"the record ({duration:.3g} s) holds only {cycles:.1f} cycles of the prior's lowest frequency "
-            f"{f_lo:.3g} Hz; need >= {MIN_CYCLES:g}: use a longer record or raise the lower bound with --f0-range"
+            f"{f_lo:.3g} Hz; need >= {MIN_CYCLES:g}: use a longer record or a higher lower bound in --f0-range"
         )
     f_nyq = 0.5 / dt
     _, hi = card.priors["omega0"].bounds()
@@ -298,6 +333,7 @@ def fit_signal(
     t_start = time.perf_counter()
     y = np.asarray(y, dtype=float)
     n = len(y)
+    card, prior_notes = fit_prior_to_record(card, n, dt)
     check_record(card, n, dt)
     rest = rest or RestSpec.from_card(card)
     phenomenon = None
@@ -309,7 +345,7 @@ def fit_signal(
         raise VidaInputError(f"--reference-wind needs a wind card; '{card.name}' has no wind phenomenon")
     model = OscillatorModel(y, dt, card, phenomenon=phenomenon)
     paper = paper_estimate(y, dt)
-    result = FitResult(model=model, paper=paper, method=method, seed=seed, rest=rest)
+    result = FitResult(model=model, paper=paper, method=method, seed=seed, rest=rest, warnings=list(prior_notes))
     if method == "paper":
         result.elapsed_s = time.perf_counter() - t_start
         return result

@@ -22,7 +22,6 @@
 from __future__ import annotations
 
 import signal
-import sys
 import threading
 import warnings
 from dataclasses import dataclass, field
@@ -649,9 +648,9 @@ def run_emcee(
         sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, moves=_moves(proposal, weight, floor), vectorize=True)
         bar = None
         if progress:
-            from tqdm.auto import tqdm
+            from .._progress import progress_bar
 
-            bar = tqdm(total=settings.max_steps, desc=label, unit="step", file=sys.stderr, leave=False, dynamic_ncols=True)
+            bar = progress_bar(total=settings.max_steps, desc=label, unit="step")
         history = []
         tau_prev = None
         converged = False

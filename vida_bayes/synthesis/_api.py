@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import contextlib
 import platform
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -111,7 +110,7 @@ def draw_csv(traj: dict, scene, t_abs, d: int) -> str:
 
 def _render(stage: Path, scene, traj, frames, n_frames, fps, size, alpha, label, idx, progress):
     import cv2
-    from tqdm import tqdm
+    from .._progress import progress_bar
 
     n_draws = len(idx)
     names = [f"draw_{k}.mp4" for k in range(n_draws)] + ["ensemble.mp4"]
@@ -126,8 +125,8 @@ def _render(stage: Path, scene, traj, frames, n_frames, fps, size, alpha, label,
                     raise VidaInputError("OpenCV cannot open an MP4 ('mp4v') writer here; check the OpenCV build")
                 writers.append(wr)
             font = cv2.FONT_HERSHEY_SIMPLEX
-            for f, base in enumerate(tqdm(frames, total=n_frames, desc=f"vida synth {scene.name}", unit="frame",
-                                          file=sys.stderr, disable=not progress)):
+            for f, base in enumerate(progress_bar(frames, total=n_frames, desc=f"vida synth {scene.name}", unit="frame",
+                                                  enabled=progress)):
                 ens = base.copy()
                 for d in range(n_draws):
                     img = base.copy()

@@ -59,7 +59,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 import time as _time
 from pathlib import Path
 
@@ -466,10 +465,9 @@ def track(video, points, *, patch: int = 31, start: float | None = None, end: fl
             total = stop - first
         elif info.n_announced:
             total = info.n_announced - first
-        from tqdm import tqdm
+        from .._progress import progress_bar
 
-        bar = tqdm(total=total, unit="frame", file=sys.stderr, disable=None if progress else True,
-                   desc=f"vida track {Path(info.path).name}", leave=False, dynamic_ncols=True)
+        bar = progress_bar(total=total, unit="frame", enabled=progress, desc=f"vida track {Path(info.path).name}")
         bar.update(1)
         reader = FrameReader(cap, first + 1, stop)
         try:
