@@ -92,8 +92,10 @@ def test_line_progress_every_tenth_and_every_interval():
 
 def test_no_arviz_banner_on_import(tmp_path):
     env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path)}  # ArviZ's once-a-day stamp: a fresh day
-    code = "import vida_bayes, warnings; warnings.simplefilter('default'); import arviz; print(arviz.__version__)"
+    code = "import vida_bayes, arviz; print(arviz.__version__)"
     res = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, cwd=tmp_path)
     assert res.returncode == 0 and res.stderr == "", res.stderr
-    bare = subprocess.run([sys.executable, "-c", "import arviz"], env=env, capture_output=True, text=True, cwd=tmp_path)
-    assert bare.returncode == 0  # (arviz alone has now written its stamp; the check above ran first)
+    other_day = tmp_path / "other"
+    bare = subprocess.run([sys.executable, "-c", "import arviz"], env={**env, "XDG_CACHE_HOME": str(other_day)},
+                          capture_output=True, text=True, cwd=tmp_path)
+    assert "FutureWarning" in bare.stderr  # without vida_bayes the banner shows: the check above can fail
