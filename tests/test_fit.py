@@ -34,7 +34,7 @@ def test_paper_estimator_recovers_a_lightly_damped_resonance():
     # the raw periodogram's highest bin lies within the resonance's half-power band
     assert abs(est.omega0 - omega0) < gamma
     # its half-power width brackets the peak but is noisy (one periodogram spike can be
-    # narrower than the resonance: DESIGN.md measured ~96 % relative RMSE on gamma)
+    # narrower than the resonance: the paper's half-power width is far off on gamma)
     lo, hi = est.half_power_edges
     assert lo <= est.omega0 <= hi and est.gamma == pytest.approx(hi - lo)
     assert est.band_omega_max > omega0

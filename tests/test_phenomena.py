@@ -34,7 +34,7 @@ def test_hull_transfer_vanishes_at_the_bracket_zero_and_for_long_waves():
 
 
 def _log_jonswap_direct(f, hs, tp, gamma=3.3):
-    """DESIGN's JONSWAP formula, written plainly (the reference for the vectorised one)."""
+    """The JONSWAP formula, written plainly (the reference for the vectorised one)."""
     fp = 1.0 / tp
     width = np.where(f <= fp, 0.07, 0.09)
     r = np.exp(-((f - fp) ** 2) / (2 * width**2 * fp**2))

@@ -200,7 +200,7 @@ def test_shrub_spread_matches_an_independent_integration(tree_fit):
 
 
 def _fk_pitch_head_seas(omega, L, B, d, rho=1025.0, g=9.81):
-    """DESIGN.md: |M_p/a| = rho g B (2/k²)[sin(kL/2) − (kL/2)cos(kL/2)] e^{−kd}; phase −j (odd moment arm)."""
+    """Froude-Krylov: |M_p/a| = rho g B (2/k²)[sin(kL/2) − (kL/2)cos(kL/2)] e^{−kd}; phase −j (odd moment arm)."""
     k = omega**2 / g
     with np.errstate(divide="ignore", invalid="ignore"):
         m = rho * g * B * (2 / k**2) * (np.sin(k * L / 2) - (k * L / 2) * np.cos(k * L / 2)) * np.exp(-k * d)

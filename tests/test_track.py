@@ -93,7 +93,7 @@ def test_mast_angle_and_sign(videos):
     assert r.ok.all() and r.angle is not None
     err_deg = np.degrees(r.angle - ang)
     assert _rms(err_deg) < 0.01, _rms(err_deg)  # measured about 0.002 deg for 570 px
-    # DESIGN convention: angle = atan2(x_top - x_base, y_base - y_top), y down:
+    # the tracks convention: angle = atan2(x_top - x_base, y_base - y_top), y down:
     # the top to the right of the base gives a positive angle
     k = int(np.argmax(ang))
     assert ang[k] > 0 and r.x[k, 0] > r.x[k, 1] and r.angle[k] > 0

@@ -1,4 +1,4 @@
-"""Reading and writing the tracks CSV (the contract of DESIGN.md).
+"""Reading and writing the tracks CSV (the format in the README's "Files").
 
 Columns: ``t`` (s) first; per point ``i`` the columns ``x<i>``, ``y<i>``
 (pixels), ``ok<i>`` (1 valid, 0 lost) and ``quality<i>``; with two points

@@ -199,7 +199,7 @@ def fit(
     Parameters
     ----------
     tracks : str or Path
-        Tracks CSV (DESIGN.md contract).
+        Tracks CSV (columns ``t``, ``x0``, ``y0``, ``ok0``, ...; see the README's "Files").
     out : str or Path, optional
         Fit folder to write; nothing is written when omitted.
     card : str, Path or Card

@@ -1,6 +1,6 @@
 """Posterior draws of the force time series (and of other latent series, e.g. wave elevation).
 
-The force is not sampled by emcee (DESIGN.md): given one posterior draw of the
+The force is not sampled by emcee: given one posterior draw of the
 parameters the observed signal and the band-limited force are jointly
 Gaussian, so the force's conditional given the data is Gaussian too and can be
 drawn exactly.  Two ways of computing it live here.
@@ -40,11 +40,9 @@ period ``L`` (consistent with the covariances above, so the draw is exact).
 Nothing is periodic in the record itself: the ends are as good as the data
 allow.  Cost: one preconditioned conjugate-gradient Toeplitz solve per draw
 (:func:`solve_covariance`; Levinson recursion, O(N²), where it does not
-converge) plus a few FFTs of length ``L``, vectorised over draws (measured on
-the 2-core machine, 2026-12-18: 200 draws at N = 1800 in 0.9-1.0 s, 1.7 s
-with Levinson for every draw; 11 ms per draw at N = 6000, 30-36 ms at
-N = 18000 and 0.8 s at N = 180000, where the fine grid's FFTs dominate), so above
-:data:`EXACT_MAX_N` samples ``method="auto"`` falls back to the circular
+converge) plus a few FFTs of length ``L``, vectorised over draws.  The fine
+grid's FFTs dominate on long records (about a second per draw at N ~ 10^5), so
+above :data:`EXACT_MAX_N` samples ``method="auto"`` falls back to the circular
 method below (ask for ``method="exact"`` to insist).
 
 **Circular Wiener filter** (:func:`wiener_draws`, the fallback).  The DFT

@@ -1,4 +1,4 @@
-"""The Whittle likelihood of the tracked signal (DESIGN.md, paper §3.3 made exact).
+"""The Whittle likelihood of the tracked signal (paper §3.3 made exact; docs/model.md).
 
 Model: ``y(tau) = x(tau) + e(tau)`` with ``x`` the oscillator driven by a
 stationary force of one-sided PSD ``G_u(f)`` and ``e`` white noise of standard

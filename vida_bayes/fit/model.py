@@ -1,6 +1,6 @@
 """The posterior of the oscillator: parameters, priors and the vectorised log-probability.
 
-Sampled coordinates (all unconstrained, DESIGN.md)::
+Sampled coordinates (all unconstrained; docs/model.md)::
 
     theta = [ln omega0, ln gamma, ln sigma_noise, ln G_0, ..., ln G_{K-1}]
 

@@ -184,7 +184,7 @@ def whitened_log_power(omega, power, cells: int = 60, half_width: int = 3):
     """``ln`` periodogram minus its smooth trend in log-frequency (a red background removed).
 
     On a red force spectrum the highest bins of the raw periodogram sit at the
-    low-frequency end (DESIGN.md: it fools the paper's peak picking); the
+    low-frequency end (which fools the paper's peak picking); the
     resonance stands out once the trend is taken away.
     """
     lp = np.log(power + 1e-300)

@@ -2,7 +2,7 @@
 
 * :func:`find_map` — several L-BFGS-B starts (the paper's estimates and
   perturbations of them), keeping the best: the Whittle surface has spurious
-  optima at ``gamma -> 0`` (DESIGN.md) that a single start can fall into.
+  optima at ``gamma -> 0`` that a single start can fall into.
 * :func:`run_emcee` — an ``EnsembleSampler`` started in the Laplace ellipse
   around the mode.  An adaptive, discarded warm-up fits a
   :class:`StudentTProposal` to the ensemble (in floor coordinates also a
@@ -327,10 +327,9 @@ class SplitSlabProposal:
       ``posterior / proposal`` bounded in every direction.
 
     One ellipsoid cannot follow the split's marginal, which is skewed with a
-    long flat arm, nor the other coordinates' shift along it.  Measured on the
-    fit benchmark's white-force record (2026-12-18, 8 seeds): independence
-    acceptance 0.38-0.71 against 0.28-0.41, τ(σ_noise) 6.5-12 steps against
-    14-38, bulk ESS per second (``fit_signal``) 353-549 against 261-363 (4 seeds).
+    long flat arm, nor the other coordinates' shift along it; the slabs do,
+    which raises the independence acceptance and shortens the autocorrelation
+    time of ``σ_noise`` (the fit benchmark, ``reports/bench_fit_fit.md``).
 
     Parameters
     ----------

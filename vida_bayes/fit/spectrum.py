@@ -2,7 +2,7 @@
 
 Knots are log-spaced from the lowest DFT bin ``1/(N T)`` to the Nyquist
 frequency ``1/(2T)`` (Hz).  Between knots ``ln G_u`` is linear in ``ln f``;
-outside it is held at the end values.  Identifiability (DESIGN.md, paper
+outside it is held at the end values.  Identifiability (paper
 §3.2): the force has no salient feature near ``omega0``, so the knots must be
 coarser than the resonance; :func:`knot_frequencies` refuses a spacing below
 the card's ``min_spacing_octaves``.

@@ -5,7 +5,7 @@ in pixels obeys ``x'' + gamma x' + omega0² x = u`` with
 
     u(t) = kappa V(t)²,   kappa = c_shape C_D sigma_air 2 cos(alpha) / (pi rho_wood D s_px)
 
-(DESIGN.md; ``c_shape = 81/52``, drag ``C_D ½ sigma D l cos(alpha) V²`` over the
+(paper §4, docs/model.md; ``c_shape = 81/52``, drag ``C_D ½ sigma D l cos(alpha) V²`` over the
 mass ``rho_wood pi D² l / 4``, ``s_px`` metres per pixel).  ``kappa`` is in
 px/s² per (m/s)²; its lognormal prior is the product of the card's lognormal
 priors on each factor.  From every posterior draw of the force,

@@ -1,6 +1,6 @@
 """Array-first physics of the synthetic scenes (pure numpy/scipy; no files, no video).
 
-Conventions (DESIGN.md): time in s, angular frequency in rad/s, damping
+Conventions: time in s, angular frequency in rad/s, damping
 coefficient ``gamma`` in 1/s, oscillators per unit mass (or inertia)
 ``x'' + gamma x' + omega0² x = u(t)``.  Posterior draws of a phenomenon are
 *circular* series (they come from an inverse DFT), so every response here is
@@ -31,7 +31,7 @@ G = 9.81
 
 
 def drag_factor(drag_coefficient, air_density, wood_density, diameter):
-    """``kappa' = c_shape C_D sigma_air 2 / (pi rho_wood D)``, m/s² per (m/s)² (DESIGN.md "Phenomena").
+    """``kappa' = c_shape C_D sigma_air 2 / (pi rho_wood D)``, m/s² per (m/s)² (paper §4).
 
     The generalised force per unit mass on a cantilever branch of diameter
     ``D`` (m) in a wind ``V`` (m/s) is ``u' = kappa' V²`` (tip displacement in m).
@@ -142,7 +142,7 @@ def froude_krylov(omega, length, beam, draft, heading_rel, rho: float = 1025.0, 
     * heave force ``F/a = rho g e^{-kd} S(k cos b, L) S(k sin b, B)``;
     * pitch moment (bow up positive) ``M_p/a = rho g e^{-kd} P(k cos b, L) S(k sin b, B)``,
       whose magnitude for head seas is ``rho g B (2/k²)[sin(kL/2) - (kL/2)cos(kL/2)] e^{-kd}``
-      (DESIGN.md);
+      (docs/model.md);
     * roll moment (+y side up positive) ``M_r/a = rho g e^{-kd} S(k cos b, L) P(k sin b, B)``.
 
     Returns ``(F, M_pitch, M_roll)`` (complex, shape of ``omega``) in N/m and N·m/m.

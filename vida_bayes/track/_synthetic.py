@@ -132,7 +132,7 @@ def render_translation(path, shifts, *, shape=(240, 320), centre=(160, 120), rad
 
 def render_mast(path, angles, *, shape=(1100, 400), base=(200, 1040), length=1000, width=90, fps=30.0,
                 noise=2.0, blur=0.6, seed=1, fourcc="MJPG"):
-    """A textured vertical mast rotated about its base by ``angles`` (rad, DESIGN convention).
+    """A textured vertical mast rotated about its base by ``angles`` (rad; the tracks convention: positive when the top leans right).
 
     Returns ``(top, base)`` true positions per frame, each (N, 2), and the
     true angle ``atan2(x_top - x_base, y_base - y_top)``.

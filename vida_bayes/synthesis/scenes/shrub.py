@@ -2,7 +2,7 @@
 
 Each branch is a cantilever of its own length ``l``, diameter ``D``, wood
 density, drag coefficient, natural frequency and damping ratio.  Its tip
-displacement ``x'`` (m) obeys the generalised SDOF of DESIGN.md "Phenomena"::
+displacement ``x'`` (m) obeys the generalised SDOF of the paper's §4 (docs/model.md)::
 
     x'' + gamma' x' + omega0'² x' = kappa' V(t - Delta)²,
     kappa' = c_shape C_D sigma_air 2 / (pi rho_wood D)   (m/s² per (m/s)², c_shape = 81/52)
