@@ -57,6 +57,8 @@ def test_cli_set_errors_are_one_line(capsys, tmp_path):
     _one_line_error(capsys, ["fit", str(tmp_path / "t.csv"), "--out", str(out), "--set", "sampler"], "KEY=VALUE")
     _one_line_error(capsys, ["simulate", "--out", str(out), "--set", "simulate.zeta=0.1", "--set", "simulate.gamma=1"],
                     "zeta or gamma")
+    _one_line_error(capsys, ["calibrate", "--model", "generic_oscillator", "--sims", "2", "--no-progress",
+                             "--out", str(out), "--set", "sampler.n_walkers=4"], "sampler.n_walkers")
     assert not out.exists()
 
 
