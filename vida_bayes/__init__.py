@@ -4,6 +4,10 @@ Pipeline (one subpackage per stage)::
 
     track -> fit -> phenomena -> synthesis -> report -> calibration
 
+Arrays in, a fit out: :func:`fit_signal` fits a numpy signal as ``vida fit`` fits a
+tracks file and returns a :class:`Fit`; :func:`open_fit` reads a fit folder back
+(:mod:`vida_bayes.api`).
+
 The public functions are re-exported here lazily so that ``import vida_bayes``
 stays cheap (OpenCV and matplotlib are imported only where used).
 """
