@@ -94,8 +94,9 @@ def test_bad_inputs(sim_dir, tmp_path, capsys):
     _bad(capsys, ["fit", str(_csv(tmp_path / "d.csv", "t,x0", rows)), "--out", str(out)], out, "not increasing")
     rows = [(i / 30 + (0.01 if i > 900 else 0), np.sin(i / 5.0)) for i in range(1800)]
     _bad(capsys, ["fit", str(_csv(tmp_path / "u.csv", "t,x0", rows)), "--out", str(out)], out, "unevenly spaced")
-    rows = [(i / 30, np.sin(i / 5.0)) for i in range(300)]
-    _bad(capsys, ["fit", str(_csv(tmp_path / "s.csv", "t,x0", rows)), "--out", str(out)], out, "cycles")
+    rows = [(i / 30, np.sin(i / 5.0)) for i in range(300)]  # 10 s: the card's prior is raised to fit it, but an
+    _bad(capsys, ["fit", str(_csv(tmp_path / "s.csv", "t,x0", rows)), "--f0-range", "0.2,3", "--out", str(out)], out,
+         "cycles")  # explicit --f0-range is used as given
     rows = [(i / 30, 2.0) for i in range(1800)]
     _bad(capsys, ["fit", str(_csv(tmp_path / "c.csv", "t,x0", rows)), "--out", str(out)], out, "constant")
     from pathlib import Path
