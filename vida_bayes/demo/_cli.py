@@ -1,6 +1,7 @@
 """``vida demo``: argument parser and runner."""
 from __future__ import annotations
 
+import sys
 
 
 def register(sub) -> None:

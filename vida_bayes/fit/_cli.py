@@ -1,6 +1,7 @@
 """``vida fit``: the argument parser and its runner."""
 from __future__ import annotations
 
+import sys
 
 from .._errors import VidaInputError
 

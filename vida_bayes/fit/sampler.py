@@ -22,6 +22,7 @@
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 import warnings
 from dataclasses import dataclass, field

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import contextlib
 import platform
+import sys
 from pathlib import Path
 
 import numpy as np

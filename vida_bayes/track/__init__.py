@@ -59,6 +59,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 import time as _time
 from pathlib import Path
 
