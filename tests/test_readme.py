@@ -43,7 +43,10 @@ def _commands(text: str) -> list:
 @pytest.fixture(scope="module")
 def workdir(tmp_path_factory):
     """A folder with a small pendulum.mp4 and a small demo_output/tree/tracks.csv."""
-    from vida_bayes.track._synthetic import render_translation
+    try:
+        from vida_bayes.track.synthetic import render_translation
+    except ImportError:  # the module's name before the track package was split
+        from vida_bayes.track._synthetic import render_translation
 
     d = tmp_path_factory.mktemp("readme")
     assert main(["simulate", "--duration", "26", "--fps", "15", "--seed", "1", "--out", str(d / "pend_sim")]) == 0

@@ -13,6 +13,7 @@ from __future__ import annotations
 import copy
 import tomllib
 from ._errors import VidaInputError
+from .cards import Card, card_from_dict, load_card
 
 
 def parse_value(text: str):
@@ -70,8 +71,6 @@ def load_card_with(card, overrides: dict | None = None):
         When the card cannot be read, or the changed card is not a valid card (the message
         names the key).
     """
-    from .cards import Card, card_from_dict, load_card
-
     base = card if isinstance(card, Card) else load_card(card)
     if not overrides:
         return base

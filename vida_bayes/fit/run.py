@@ -6,6 +6,7 @@ and :mod:`vida_bayes.fit.results`.
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -14,6 +15,7 @@ from threadpoolctl import threadpool_limits
 
 from .._errors import VidaInputError
 from ..cards import Card
+from ..priors import Prior
 from .model import OscillatorModel
 from .paper import PaperEstimate, paper_estimate
 from .sampler import SamplerRun, find_map, find_stuck_walkers, initial_ball, laplace_covariance, run_emcee
@@ -143,10 +145,6 @@ def fit_prior_to_record(card: Card, n: int, dt: float) -> tuple[Card, list]:
     new_lo = 2 * np.pi * MIN_CYCLES / duration
     if new_lo >= prior.b:
         return card, []
-    import dataclasses
-
-    from ..priors import Prior
-
     priors = {**card.priors, "omega0": Prior("omega0", "loguniform", new_lo, prior.b)}
     note = (f"the record ({duration:.3g} s) is short for the prior's lowest frequency {f_lo:.3g} Hz: the prior on f0 "
             f"starts at {new_lo / (2 * np.pi):.3g} Hz instead ({MIN_CYCLES:g} cycles in the record); "
