@@ -102,7 +102,7 @@ def test_the_cycle_finder_finds_a_cycle():
 
 
 #: cycles another part of issue 23 removes (the report's sections); delete the entry when it lands
-PENDING = [["vida_bayes.report._phenomena", "vida_bayes.report.sections"]]
+PENDING: list = []
 
 
 def test_no_import_cycles():
@@ -115,7 +115,7 @@ def test_no_import_cycles():
 LAZY_OK = ("emcee", "arviz", "xarray", "tqdm", "matplotlib", "scipy", "warnings")
 #: the phenomena's forward simulation uses the integrator, which lives in ``simulate`` (a layer above)
 #: until it moves to the core; delete these when it does
-LAZY_PENDING = {"vida_bayes.simulate", "vida_bayes.simulate._card"}
+LAZY_PENDING: set = set()
 
 
 def _imports_in_functions(path: Path, name: str):

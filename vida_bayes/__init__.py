@@ -1,8 +1,10 @@
 """vida_bayes: Video Input Driven Animation, made Bayesian.
 
-Pipeline (one subpackage per stage)::
+Pipeline (one subpackage per stage, one function each)::
 
-    track -> fit -> phenomena -> synthesis -> report -> calibration
+    track (track_video) -> fit (fit_tracks) -> phenomena -> synthesis (synthesize)
+    -> report (make_report); simulate (simulate_card) and calibration (run_calibration)
+    check the fit against the time-domain simulator (``vida_bayes.integrator``).
 
 Arrays in, a fit out: :func:`fit_signal` fits a numpy signal as ``vida fit`` fits a
 tracks file and returns a :class:`Fit`; :func:`open_fit` reads a fit folder back
@@ -21,7 +23,9 @@ warnings.filterwarnings("ignore", message=r"\s*ArviZ is undergoing a major refac
 
 __version__ = "0.1.0"
 
-# public name -> module that defines it
+# public name -> module that defines it.  The stage functions are named apart from their
+# subpackages (``track_video`` in ``vida_bayes.track``, ``fit_tracks`` in ``vida_bayes.fit``...), so
+# ``vida_bayes.fit`` is always the subpackage and ``vida_bayes.fit_tracks`` always the function.
 _EXPORTS = {
     "VidaInputError": "vida_bayes._errors",
     "transfer_function": "vida_bayes.oscillator",
@@ -30,15 +34,19 @@ _EXPORTS = {
     "beam_shape": "vida_bayes.oscillator",
     "c_shape": "vida_bayes.oscillator",
     "dft": "vida_bayes.spectral",
-    "simulate_oscillator": "vida_bayes.simulate",
-    "simulate": "vida_bayes.simulate",
+    "simulate_oscillator": "vida_bayes.integrator",
     "load_card": "vida_bayes.cards",
-    "read_tracks": "vida_bayes.tracks_io",
-    "track": "vida_bayes.track",
+    "read_signal": "vida_bayes.tracks_io",
+    "track_video": "vida_bayes.track",
+    "simulate_card": "vida_bayes.simulate",
     "paper_estimate": "vida_bayes.fit.paper",
     "whittle_loglike": "vida_bayes.fit.likelihood",
-    "fit": "vida_bayes.fit",
+    "fit_tracks": "vida_bayes.fit",
     "force_draws": "vida_bayes.fit.force",
+    "make_report": "vida_bayes.report",
+    "synthesize": "vida_bayes.synthesis",
+    "run_calibration": "vida_bayes.calibration",
+    "run_demo": "vida_bayes.demo",
     "fit_signal": "vida_bayes.api",
     "open_fit": "vida_bayes.api",
     "Fit": "vida_bayes.api",

@@ -42,7 +42,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from ..card_set import load_card_with, parse_assignments
-    from .api import fit
+    from .api import fit_tracks
 
     card = load_card_with(args.model, parse_assignments(args.set))  # card errors before any work
     if args.method != "paper":
@@ -51,7 +51,7 @@ def run(args) -> int:
         preload()  # Ctrl-C then never lands inside an import the sampler would make
     f0_range = _pair(args.f0_range, "--f0-range") if args.f0_range else None
     reference = _pair(args.reference_wind, "--reference-wind") if args.reference_wind else None
-    result, summary = fit(
+    result, summary = fit_tracks(
         args.tracks,
         out=args.out,
         card=card,

@@ -101,6 +101,7 @@ import numpy as np
 from .._errors import VidaInputError
 from ..fit.spectrum import interpolation_matrix
 from ..fit.starts import whitened_log_power
+from ..integrator import simulate_oscillator, truth_from_card
 from ..oscillator import C_SHAPE, transfer_power
 from ..priors import Prior, parse_prior
 from .base import Phenomenon
@@ -575,9 +576,6 @@ class WindPhenomenon(Phenomenon):
         With ``from_prior`` the wind scale ``kappa`` (and, for the von Kármán
         card, ``V̄``, ``I`` and ``L``) are drawn from the card's priors.
         """
-        from ..simulate import simulate_oscillator
-        from ..simulate._card import truth_from_card
-
         sim = self.sim
         for key in ("mean_speed", "turbulence_intensity", "length_scale"):
             if key not in sim:
