@@ -294,8 +294,8 @@ class _InSamplingCoordinates:
 
 
 #: Share of the steps given to the split's random walk (:meth:`FloorCoordinates.split_move`) where the model has
-#: them. On the fit benchmark's record (7 seeds, under load) 0.2 gave a median 300 ESS/s, 0.1 about 180 (3 seeds)
-#: and 0.3 no better.
+#: them: on the fit benchmark's record a smaller share sampled the noise floor's arm more slowly, a larger one no
+#: faster.
 FLOOR_WEIGHT = 0.2
 
 
