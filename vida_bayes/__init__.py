@@ -6,12 +6,20 @@ Pipeline (one subpackage per stage, one function each)::
     -> report (make_report); simulate (simulate_card) and calibration (run_calibration)
     check the fit against the time-domain simulator (``vida_bayes.integrator``).
 
+Arrays in, a fit out: :func:`fit_signal` fits a numpy signal as ``vida fit`` fits a
+tracks file and returns a :class:`Fit`; :func:`open_fit` reads a fit folder back
+(:mod:`vida_bayes.api`).
+
 The public functions are re-exported here lazily so that ``import vida_bayes``
 stays cheap (OpenCV and matplotlib are imported only where used).
 """
 from __future__ import annotations
 
 import importlib
+import warnings
+
+# ArviZ 0.x announces its coming refactor once a day on import; our users cannot act on it
+warnings.filterwarnings("ignore", message=r"\s*ArviZ is undergoing a major refactor", category=FutureWarning)
 
 __version__ = "0.1.0"
 
@@ -39,6 +47,9 @@ _EXPORTS = {
     "synthesize": "vida_bayes.synthesis",
     "run_calibration": "vida_bayes.calibration",
     "run_demo": "vida_bayes.demo",
+    "fit_signal": "vida_bayes.api",
+    "open_fit": "vida_bayes.api",
+    "Fit": "vida_bayes.api",
 }
 
 __all__ = sorted(_EXPORTS) + ["__version__"]

@@ -24,6 +24,7 @@ STAGES = (
     "vida_bayes.export._cli",
     "vida_bayes.calibration._cli",
     "vida_bayes.demo._cli",
+    "vida_bayes.cards_cli",
 )
 
 

@@ -265,7 +265,7 @@ def run_calibration(
     client : dask.distributed.Client, optional
         An existing client (instead of ``dask``).
     progress : bool
-        tqdm bar on stderr.
+        progress on stderr (a bar on a terminal, lines in a log).
     should_stop : callable, optional
         Asked after each finished simulation; ``True`` stops the run as Ctrl-C does
         (the CLI's answer to a signal whose ``KeyboardInterrupt`` a library swallowed).
@@ -323,9 +323,9 @@ def run_calibration(
 
     bar = None
     if progress:
-        from tqdm.auto import tqdm  # looks for Jupyter (IPython is slow to import): only when a bar is shown
+        from .._progress import progress_bar
 
-        bar = tqdm(total=n_sims, initial=len(done), desc="vida calibrate", unit="sim", file=sys.stderr, dynamic_ncols=True)
+        bar = progress_bar(total=n_sims, initial=len(done), desc="vida calibrate", unit="sim", leave=True)
     n_new = n_fail = 0
     t0 = time.perf_counter()
     interrupted = False
@@ -355,6 +355,7 @@ def run_calibration(
     if report:
         provenance = {
             "command": " ".join(command) if command else None,
+            "card_set": dict(card.overrides),
             "executor": executor,
             "this_invocation": {"new_simulations": n_new, "wall_time_s": wall, "interrupted": interrupted},
         }

@@ -76,7 +76,7 @@ def write_fit_folder(result: FitResult, out, signal=None, n_force_draws: int = 2
         "paper": paper.as_dict(),
         "units": R.UNITS,
         "warnings": list(result.warnings),
-        "provenance": R.provenance(command),
+        "provenance": {**R.provenance(command), "card_set": dict(model.card.overrides)},
     }
     if signal is not None and signal.n_invalid:
         summary["warnings"].append(
@@ -199,7 +199,7 @@ def fit_tracks(
     Parameters
     ----------
     tracks : str or Path
-        Tracks CSV (DESIGN.md contract).
+        Tracks CSV (columns ``t``, ``x0``, ``y0``, ``ok0``, ...; see the README's "Files").
     out : str or Path, optional
         Fit folder to write; nothing is written when omitted.
     card : str, Path or Card
@@ -226,6 +226,10 @@ def fit_tracks(
     if f0_range is not None:
         card_obj = _with_f0_range(card_obj, f0_range)
     sig = read_signal(tracks, column=signal, fps=fps)
+    if f0_range is not None:  # the range asked for is used as given: a record too short for it is refused
+        from .run import check_record
+
+        check_record(card_obj, len(sig.y), sig.dt)
     rest_spec = parse_rest(rest) if isinstance(rest, str) or rest is None else rest
     if force_draws < 0:
         raise VidaInputError("--force-draws must be >= 0")

@@ -109,10 +109,9 @@ class SplitSlabProposal:
       ``posterior / proposal`` bounded in every direction.
 
     One ellipsoid cannot follow the split's marginal, which is skewed with a
-    long flat arm, nor the other coordinates' shift along it.  Measured on the
-    fit benchmark's white-force record (2026-12-18, 8 seeds): independence
-    acceptance 0.38-0.71 against 0.28-0.41, τ(σ_noise) 6.5-12 steps against
-    14-38, bulk ESS per second (``fit_signal``) 353-549 against 261-363 (4 seeds).
+    long flat arm, nor the other coordinates' shift along it; the slabs do,
+    which raises the independence acceptance and shortens the autocorrelation
+    time of ``σ_noise`` (the fit benchmark, ``reports/bench_fit_fit.md``).
 
     Parameters
     ----------
@@ -295,8 +294,8 @@ class _InSamplingCoordinates:
 
 
 #: Share of the steps given to the split's random walk (:meth:`FloorCoordinates.split_move`) where the model has
-#: them. On the fit benchmark's record (7 seeds, under load) 0.2 gave a median 300 ESS/s, 0.1 about 180 (3 seeds)
-#: and 0.3 no better.
+#: them: on the fit benchmark's record a smaller share sampled the noise floor's arm more slowly, a larger one no
+#: faster.
 FLOOR_WEIGHT = 0.2
 
 

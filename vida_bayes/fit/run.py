@@ -7,6 +7,7 @@ and :mod:`vida_bayes.fit.results`.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -15,6 +16,7 @@ from threadpoolctl import threadpool_limits
 
 from .._errors import VidaInputError
 from ..cards import Card
+from ..priors import Prior
 from .likelihood import TaperedWhittle, correlation_at, debiased_kind, make_likelihood
 from .model import OscillatorModel
 from .paper import PaperEstimate, paper_estimate
@@ -25,6 +27,8 @@ from .starts import Mode, find_mode
 
 #: Minimum number of natural periods of the prior's lowest frequency in a record.
 MIN_CYCLES = 8.0
+#: Relative slack on ``MIN_CYCLES``: a card's bound written to four digits (0.2 Hz as 1.2566 rad/s) still counts.
+CYCLES_RTOL = 1e-3
 
 
 @dataclass
@@ -117,15 +121,44 @@ class FitResult:
 AUTO_DEBIAS_DECAYS = 15.0
 
 
+def fit_prior_to_record(card: Card, n: int, dt: float) -> tuple[Card, list]:
+    """Raise a log-uniform prior's lowest ``f0`` to what the record supports (``MIN_CYCLES`` cycles).
+
+    A record of duration ``T`` holds ``T f`` cycles of a frequency ``f``; below ``MIN_CYCLES``
+    cycles a resonance is not resolved from the force spectrum's slope.  When the card's prior
+    reaches lower, its lower bound becomes ``MIN_CYCLES / T`` (the upper bound stays), and a
+    warning says so.  Cards whose prior is not log-uniform, or whose upper bound is below the new
+    lower one, are returned unchanged (:func:`check_record` then refuses the record).
+
+    Returns
+    -------
+    (Card, list of str)
+        The card to fit with, and the warnings (empty when nothing changed).
+    """
+    duration = n * dt
+    prior = card.priors["omega0"]
+    f_lo = card.lowest_frequency_hz()
+    if duration * f_lo >= MIN_CYCLES * (1 - CYCLES_RTOL) or prior.dist != "loguniform":
+        return card, []
+    new_lo = 2 * np.pi * MIN_CYCLES / duration
+    if new_lo >= prior.b:
+        return card, []
+    priors = {**card.priors, "omega0": Prior("omega0", "loguniform", new_lo, prior.b)}
+    note = (f"the record ({duration:.3g} s) is short for the prior's lowest frequency {f_lo:.3g} Hz: the prior on f0 "
+            f"starts at {new_lo / (2 * np.pi):.3g} Hz instead ({MIN_CYCLES:g} cycles in the record); "
+            "--f0-range LOW,HIGH chooses the range")
+    return dataclasses.replace(card, priors=priors), [note]
+
+
 def check_record(card: Card, n: int, dt: float) -> None:
     """Refuse records too short for the prior's lowest frequency."""
     duration = n * dt
     f_lo = card.lowest_frequency_hz()
     cycles = duration * f_lo
-    if cycles < MIN_CYCLES:
+    if cycles < MIN_CYCLES * (1 - CYCLES_RTOL):
         raise VidaInputError(
             f"the record ({duration:.3g} s) holds only {cycles:.1f} cycles of the prior's lowest frequency "
-            f"{f_lo:.3g} Hz; need >= {MIN_CYCLES:g}: use a longer record or raise the lower bound with --f0-range"
+            f"{f_lo:.3g} Hz; need >= {MIN_CYCLES:g}: use a longer record or a higher lower bound in --f0-range"
         )
     f_nyq = 0.5 / dt
     _, hi = card.priors["omega0"].bounds()
@@ -175,10 +208,12 @@ def fit_signal(
     """
     t_start = time.perf_counter()
     y = np.asarray(y, dtype=float)
+    card, prior_notes = fit_prior_to_record(card, len(y), dt)
     check_record(card, len(y), dt)
     rest = rest or RestSpec.from_card(card)
     model = build_model(y, dt, card, rest, options)
-    result = FitResult(model=model, paper=paper_estimate(y, dt), method=method, seed=seed, rest=rest)
+    result = FitResult(model=model, paper=paper_estimate(y, dt), method=method, seed=seed, rest=rest,
+                       warnings=list(prior_notes))
     if method not in ("bayes", "paper"):
         raise VidaInputError(f"--method must be 'bayes' or 'paper', got {method!r}")
     if method == "bayes":

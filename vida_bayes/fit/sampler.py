@@ -25,7 +25,6 @@ emcee, ArviZ and tqdm are imported inside the functions that use them, so that
 from __future__ import annotations
 
 import signal
-import sys
 import threading
 import warnings
 from dataclasses import dataclass, field
@@ -33,6 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import optimize
 
+from .._progress import progress_bar
 from .proposals import (  # noqa: F401  (the proposals are the sampler's parts; importable from here too)
     FLOOR_WEIGHT,
     FloorCoordinates,
@@ -412,9 +412,8 @@ def sample(warm: WarmUp, settings, progress: bool = False, label: str = "vida fi
 
 
 def _progress_bar(settings, label):
-    from tqdm.auto import tqdm  # only with progress shown
-
-    return tqdm(total=settings.max_steps, desc=label, unit="step", file=sys.stderr, leave=False, dynamic_ncols=True)
+    """A bar on a terminal, a line every tenth or 30 s in a log (:mod:`vida_bayes._progress`)."""
+    return progress_bar(total=settings.max_steps, desc=label, unit="step")
 
 
 def _converged(sampler, to_theta, n, tmax, tau_prev, settings, rhat_target, bar) -> bool:

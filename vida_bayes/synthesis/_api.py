@@ -7,11 +7,11 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
 
 from .. import __version__
 from .._errors import VidaInputError
 from .._io import atomic_path, staged_output_dir, write_json_atomic, write_text_atomic
+from .._progress import progress_bar
 from ._card import load_scene_card
 from ._check import fig10_check, plot_fig10
 from ._fit import read_fit, select_draws
@@ -126,8 +126,8 @@ def _render(stage: Path, scene, traj, frames, n_frames, fps, size, alpha, label,
                     raise VidaInputError("OpenCV cannot open an MP4 ('mp4v') writer here; check the OpenCV build")
                 writers.append(wr)
             font = cv2.FONT_HERSHEY_SIMPLEX
-            for f, base in enumerate(tqdm(frames, total=n_frames, desc=f"vida synth {scene.name}", unit="frame",
-                                          file=sys.stderr, disable=not progress)):
+            for f, base in enumerate(progress_bar(frames, total=n_frames, desc=f"vida synth {scene.name}", unit="frame",
+                                                  enabled=progress)):
                 ens = base.copy()
                 for d in range(n_draws):
                     img = base.copy()

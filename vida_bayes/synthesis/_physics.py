@@ -1,6 +1,6 @@
 """Array-first physics of the synthetic scenes (pure numpy/scipy; no files, no video).
 
-Conventions (DESIGN.md): time in s, angular frequency in rad/s, damping
+Conventions: time in s, angular frequency in rad/s, damping
 coefficient ``gamma`` in 1/s, oscillators per unit mass (or inertia)
 ``x'' + gamma x' + omega0² x = u(t)``.  Posterior draws of a phenomenon are
 *circular* series (they come from an inverse DFT), so every response here is
@@ -32,7 +32,7 @@ G = 9.81
 
 
 def drag_factor(drag_coefficient, air_density, wood_density, diameter):
-    """``kappa' = c_shape C_D sigma_air 2 / (pi rho_wood D)``, m/s² per (m/s)² (DESIGN.md "Phenomena").
+    """``kappa' = c_shape C_D sigma_air 2 / (pi rho_wood D)``, m/s² per (m/s)² (paper §4).
 
     The generalised force per unit mass on a cantilever branch of diameter
     ``D`` (m) in a wind ``V`` (m/s) is ``u' = kappa' V²`` (tip displacement in m).

@@ -1,14 +1,12 @@
 """``track_video``: follow the patches through the whole video, streamed frame by frame."""
 from __future__ import annotations
 
-import sys
 import time as _time
 from pathlib import Path
 
 import numpy as np
-from tqdm import tqdm
-
 from .._errors import VidaInputError
+from .._progress import progress_bar
 from ._align import MIN_TEXTURE, PatchTracker
 from ._arguments import check_texture
 from ._prepare import prepare
@@ -42,7 +40,7 @@ def track_video(video, points, *, patch: int = 31, start: float | None = None, e
     update_reference : allow careful, recorded reference updates.
     time_source : ``"fps"`` (``t = frame / fps``) or ``"container"`` (time stamps).
     min_texture : texture threshold (default :data:`~vida_bayes.track._align.MIN_TEXTURE`).
-    progress : show a tqdm progress bar on stderr.
+    progress : report progress on stderr (a bar on a terminal, lines in a log; :mod:`vida_bayes._progress`).
 
     Raises
     ------
@@ -80,8 +78,7 @@ def track_video(video, points, *, patch: int = 31, start: float | None = None, e
             total = stop - first
         elif info.n_announced:
             total = info.n_announced - first
-        bar = tqdm(total=total, unit="frame", file=sys.stderr, disable=None if progress else True,
-                   desc=f"vida track {Path(info.path).name}", leave=False, dynamic_ncols=True)
+        bar = progress_bar(total=total, unit="frame", enabled=progress, desc=f"vida track {Path(info.path).name}")
         bar.update(1)
         reader = FrameReader(cap, first + 1, stop)
         try:
