@@ -1,0 +1,119 @@
+"""Sea-state spectra: normalisation (m0 = H_s²/16), peak location, and the limits that reduce to PM/JONSWAP."""
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+from vida_bayes.phenomena import seas
+from vida_bayes.phenomena.waves import jonswap_psd
+
+#: A grid wide enough for every spectrum below to hold its m0 to 1e-6 (f in Hz).
+F = np.linspace(1e-3, 3.0, 300001)
+
+
+def m0(psd, r=5.0):
+    """m0 on the grid F plus the tail beyond it, where S ~ f^-r (r = 5: PM, JONSWAP, the lambda = 1 component)."""
+    return seas.spectral_moment(psd, F) + psd[-1] * F[-1] / (r - 1)
+
+
+@pytest.mark.parametrize("r,s", [(5.0, 4.0), (5.0, 12.0), (3.5, 8.0), (9.0, 4.0), (4.0, 25.0)])
+def test_generalised_pm_holds_hs_and_peaks_at_tp(r, s):
+    hs, tp = 1.7, 9.0
+    S = seas.generalised_pm(F, hs, tp, r, s)
+    assert m0(S, r) == pytest.approx(hs**2 / 16, rel=1e-5)
+    assert seas.peak_frequency(S, F) == pytest.approx(1 / tp, rel=1e-4)
+
+
+def test_generalised_pm_normalisation_by_adaptive_quadrature():
+    # independent of the grid: scipy's adaptive quadrature of the closed form
+    hs, tp, r, s = 0.8, 17.0, 6.0, 14.0
+    S = lambda f: float(seas.generalised_pm(f, hs, tp, r, s))  # noqa: E731
+    val = quad(S, 0.0, 1 / tp, limit=200)[0] + quad(S, 1 / tp, np.inf, limit=200)[0]
+    assert val == pytest.approx(hs**2 / 16, rel=1e-8)
+
+
+def test_pierson_moskowitz_is_the_closed_form():
+    hs, tp = 2.0, 8.0
+    fp = 1 / tp
+    f = np.linspace(0.02, 1.0, 500)
+    expected = 5 / 16 * hs**2 * fp**4 * f**-5 * np.exp(-1.25 * (fp / f) ** 4)
+    np.testing.assert_allclose(seas.pierson_moskowitz(f, hs, tp), expected, rtol=1e-12)
+
+
+def test_a_steeper_cut_off_falls_faster_below_the_peak():
+    hs, tp = 1.0, 10.0
+    f = 0.7 / tp  # 30 % below the peak frequency
+    assert seas.generalised_pm(f, hs, tp, 5.0, 12.0) < 1e-2 * seas.generalised_pm(f, hs, tp, 5.0, 4.0)
+
+
+@pytest.mark.parametrize("gamma", [1.0, 2.0, 3.3, 5.0, 7.0])
+def test_jonswap_exact_normalisation_and_dnv_factor(gamma):
+    hs, tp = 1.3, 6.0
+    S = seas.jonswap(F, hs, tp, gamma)
+    assert m0(S) == pytest.approx(hs**2 / 16, rel=1e-5)
+    assert seas.peak_frequency(S, F) == pytest.approx(1 / tp, rel=1e-3)
+    # DNV-RP-C205's A_gamma = 1 - 0.287 ln gamma is within 2 % of the exact factor (1.8 % at gamma = 7)
+    assert seas.jonswap_normalisation(gamma, exact=False) == pytest.approx(seas.jonswap_normalisation(gamma), rel=0.02)
+
+
+def test_jonswap_gamma_one_is_pierson_moskowitz_and_matches_the_wave_card():
+    f = np.linspace(0.03, 1.5, 400)
+    np.testing.assert_allclose(seas.jonswap(f, 1.1, 7.0, 1.0), seas.pierson_moskowitz(f, 1.1, 7.0), rtol=1e-9)
+    # with DNV's factor, the same function as the wave card's JONSWAP
+    np.testing.assert_allclose(seas.jonswap(f, 1.1, 7.0, 3.3, exact=False), jonswap_psd(1.1, 7.0, 3.3)(f), rtol=1e-10)
+
+
+def test_jonswap_sum_adds_energies():
+    comps = [(1.0, 18.0, 5.0), (0.7, 7.0, 2.0)]
+    S = seas.jonswap_sum(F, comps)
+    assert m0(S) == pytest.approx((1.0**2 + 0.7**2) / 16, rel=1e-5)
+    assert seas.significant_height(S, F) == pytest.approx(np.hypot(1.0, 0.7), rel=1e-5)  # the tail: < 1e-6
+    # the swell peak is the larger and stands at 1/18 Hz
+    assert seas.peak_frequency(S, F) == pytest.approx(1 / 18, rel=1e-3)
+
+
+def test_ochi_hubble_holds_both_heights_and_reduces_to_pm():
+    S = seas.ochi_hubble(F, 1.0, 18.0, 3.0, 0.8, 8.0, 1.0)
+    assert m0(S) == pytest.approx((1.0**2 + 0.8**2) / 16, rel=1e-5)
+    # two peaks: one at each T_p (the swell's lambda = 3 is narrow enough to stand clear of the wind sea)
+    low = F < 0.09
+    assert seas.peak_frequency(S[low], F[low]) == pytest.approx(1 / 18, rel=2e-3)
+    high = F > 0.1
+    assert seas.peak_frequency(S[high], F[high]) == pytest.approx(1 / 8, rel=2e-2)
+    # lambda = 1 and no second component: Pierson-Moskowitz
+    f = np.linspace(0.03, 1.5, 400)
+    np.testing.assert_allclose(seas.ochi_hubble(f, 1.2, 9.0, 1.0, 0.0, 5.0, 1.0), seas.pierson_moskowitz(f, 1.2, 9.0),
+                               rtol=1e-12)
+
+
+def test_ochi_hubble_matches_the_omega_form_of_dnv():
+    # DNV-RP-C205 Eq. 3.5.6 in omega (rad/s): S(w) = 1/4 sum ((4l+1)/4 wp^4)^l / Gamma(l) Hs^2 / w^(4l+1) exp(-(4l+1)/4 (wp/w)^4)
+    from scipy.special import gamma as G
+
+    def dnv(w, hs, tp, lam):
+        wp = 2 * np.pi / tp
+        return 0.25 * ((4 * lam + 1) / 4 * wp**4) ** lam / G(lam) * hs**2 / w ** (4 * lam + 1) * np.exp(
+            -(4 * lam + 1) / 4 * (wp / w) ** 4)
+
+    f = np.linspace(0.02, 1.0, 300)
+    w = 2 * np.pi * f
+    expected = 2 * np.pi * (dnv(w, 1.0, 16.0, 2.5) + dnv(w, 0.6, 6.0, 1.3))  # S_f = 2 pi S_w
+    np.testing.assert_allclose(seas.ochi_hubble(f, 1.0, 16.0, 2.5, 0.6, 6.0, 1.3), expected, rtol=1e-10)
+
+
+def test_log_spectrum_is_minus_infinity_at_zero_frequency():
+    out = seas.log_generalised_pm(np.array([0.0, 0.1]), 1.0, 5.0)
+    assert out[0] == -np.inf and np.isfinite(out[1])
+
+
+def test_gaussian_sea_record_has_the_spectrum_height():
+    rng = np.random.default_rng(3)
+    psd = lambda f: seas.ochi_hubble(f, 1.0, 18.0, 3.0, 0.8, 8.0, 1.0)  # noqa: E731
+    t, eta = seas.gaussian_sea_record(psd, 20000.0, 0.25, rng)
+    assert t[1] - t[0] == pytest.approx(0.25)
+    # 4 std of a long record within 3 % of H_s = sqrt(1 + 0.64) (sampling sd of the std ~ 1 % here)
+    assert 4 * eta.std() == pytest.approx(np.hypot(1.0, 0.8), rel=0.03)
+
+
+def test_jonswap_rejects_gamma_below_one():
+    with pytest.raises(ValueError):
+        seas.jonswap_normalisation(0.5)
