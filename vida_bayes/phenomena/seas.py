@@ -75,7 +75,8 @@ def log_generalised_pm(f, hs, tp, r=5.0, s=4.0):
     hs, tp, r, s = (np.asarray(v, dtype=float) for v in (hs, tp, r, s))
     fp = 1.0 / tp
     a = (r - 1.0) / s
-    log_norm = 2 * np.log(hs) - np.log(16.0) + np.log(s) + a * np.log(r / s) - gammaln(a) + (r - 1.0) * np.log(fp)
+    with np.errstate(divide="ignore"):  # H_s = 0: no component (ln S = -inf)
+        log_norm = 2 * np.log(hs) - np.log(16.0) + np.log(s) + a * np.log(r / s) - gammaln(a) + (r - 1.0) * np.log(fp)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         x = fp / f
         out = log_norm - r * np.log(f) - (r / s) * np.power(x, s)

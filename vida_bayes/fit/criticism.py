@@ -1,0 +1,416 @@
+"""Model criticism: a posterior predictive check of the periodogram.
+
+If the card's model is right, the standardised residuals ``r_k = I_k / lambda_k(theta)``
+of the tapered periodogram ``I_k`` against its expectation ``lambda_k`` are
+draws of about ``Exp(1)`` with no structure in frequency.  A wrong sea (a
+bimodal swell and wind sea fitted with one JONSWAP peak), a second mode or a
+wrong noise model leave either bands of frequency where the residuals are
+systematically above or below 1, or a distribution with the wrong tails.
+
+The check (Gelman, Meng & Stern 1996) compares discrepancies of the data with
+those of replicated periodograms, one per posterior draw ``theta_s``:
+
+* **Replicates.** For each draw, a Gaussian record of the model's own
+  autocovariance at ``theta_s`` (the oscillator driven by the force spectrum
+  and the phenomenon's gain, aliases included, plus white tracking noise),
+  simulated exactly by circulant embedding on ``2N`` points, then its mean
+  removed, tapered and transformed exactly as the data are.  The replicated
+  bins therefore carry the correlation that tapering and leakage give the real
+  ones (a Whittle-style independent ``Exp(1) lambda_k`` replicate would not,
+  and would call the leakage-correlated bins below a sea's cut-off a misfit).
+* **Discrepancies**, each computed for the data and for the replicate under
+  the same ``theta_s``: (1) ``band_max``, the largest standardised deviation of
+  the band-smoothed log residual ``z_b = ln mean_{k in b} r_k`` over bands
+  log-spaced in frequency (:func:`frequency_bands`), standardised by the
+  replicates' mean and sd of ``z_b``: a localised misfit; (2) ``band_sq``, the
+  mean square of the same deviations: a broad misfit of the shape; (3)
+  ``cvm``, the Cramér–von Mises distance of all ``r_k`` from ``Exp(1)``: the
+  wrong distribution.
+* **p-value.** The three are combined by their smallest tail probability
+  under the replicates (the min-p statistic, calibrated by the same
+  replicates), and the posterior predictive p-value is the fraction of draws
+  whose replicate is at least as extreme as the data.  Below
+  :data:`MISFIT_ALPHA` the fit is flagged: its intervals assume a model the
+  record contradicts.
+
+Posterior predictive p-values are conservative (not uniform, more often near
+0.5), so the false-alarm rate at ``alpha`` is at most about ``alpha`` on
+records the model does describe; the measured rate is in ``reports/real_seas.md``.
+
+The core (:func:`posterior_predictive_check` and its helpers) takes arrays;
+:func:`criticise_fit` is the adapter from a fit's model and draws.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = [
+    "MISFIT_ALPHA",
+    "CriticismResult",
+    "frequency_bands",
+    "band_log_means",
+    "cvm_exponential",
+    "circulant_eigenvalues",
+    "gaussian_records",
+    "tapered_periodograms",
+    "posterior_predictive_check",
+    "criticise_fit",
+    "plot_criticism",
+]
+
+#: The posterior predictive p-value below which a fit is flagged as a misfit.
+MISFIT_ALPHA = 0.01
+#: Posterior draws (each with one replicated periodogram) the check uses.
+N_DRAWS = 400
+#: Bands log-spaced over the record's bins, and the fewest bins a band may hold (smaller ones merge).
+N_BANDS = 16
+MIN_BAND_BINS = 4
+#: ``SeedSequence([fit seed, CRITICISM_STREAM])`` chooses the draws and the replicates.
+CRITICISM_STREAM = 28
+STATISTICS = ("band_max", "band_sq", "cvm")
+
+
+@dataclass
+class CriticismResult:
+    """The posterior predictive check of one fit's periodogram.
+
+    Attributes
+    ----------
+    p_value : float
+        Posterior predictive p-value of the combined (min-p) discrepancy.
+    p_values : dict
+        Each discrepancy's own posterior predictive p-value.
+    alpha : float
+        The threshold; ``misfit`` is ``p_value < alpha``.
+    freq_hz : ndarray, shape (M,)
+        The analysis bins' frequencies (Hz).
+    residuals : ndarray, shape (M,)
+        ``I_k / lambda_k`` at the draws' median ``lambda_k``.
+    replicate_residuals : ndarray, shape (M,)
+        One replicate's residuals, for the figure (what the model expects).
+    band_edges_hz : ndarray, shape (B + 1,)
+    band_ratio : ndarray, shape (B,)
+        The data's band mean of ``r_k`` (median over draws).
+    band_replicate_q05, band_replicate_q95 : ndarray, shape (B,)
+        The replicates' 5 and 95 % points of the same.
+    n_draws : int
+    statistics : dict
+        Each discrepancy's median over draws for the data and its replicates' 5–95 % range.
+    """
+
+    p_value: float
+    p_values: dict
+    alpha: float
+    freq_hz: np.ndarray
+    residuals: np.ndarray
+    replicate_residuals: np.ndarray
+    band_edges_hz: np.ndarray
+    band_ratio: np.ndarray
+    band_replicate_q05: np.ndarray
+    band_replicate_q95: np.ndarray
+    n_draws: int
+    statistics: dict = field(default_factory=dict)
+
+    @property
+    def misfit(self) -> bool:
+        return bool(self.p_value < self.alpha)
+
+    def worst_band(self) -> tuple[float, float, float]:
+        """``(lo_hz, hi_hz, ratio)`` of the band whose data lie farthest outside the replicates' range (in log)."""
+        lo, hi, r = np.log(self.band_replicate_q05), np.log(self.band_replicate_q95), np.log(self.band_ratio)
+        half = np.maximum(0.5 * (hi - lo), 1e-12)
+        dev = np.abs(r - 0.5 * (hi + lo)) / half
+        b = int(np.argmax(dev))
+        return float(self.band_edges_hz[b]), float(self.band_edges_hz[b + 1]), float(self.band_ratio[b])
+
+    def p_text(self) -> str:
+        floor = 1.0 / self.n_draws
+        return f"p < {floor:.2g}" if self.p_value < floor else f"p = {self.p_value:.3g}"
+
+    @property
+    def warning(self) -> str | None:
+        """A warning beginning ``model misfit:`` when the check fails, else ``None``."""
+        if not self.misfit:
+            return None
+        lo, hi, ratio = self.worst_band()
+        return (f"model misfit: the periodogram departs from the card's model more than its posterior predicts "
+                f"(posterior predictive check of I/lambda, {self.p_text()} < {self.alpha:g}; largest departure "
+                f"{lo:.3g}-{hi:.3g} Hz, where the power is {ratio:.2g} times the model's): the intervals assume "
+                "the card's model and may be wrong")
+
+    def as_dict(self) -> dict:
+        """JSON-ready summary (no per-bin arrays)."""
+        lo, hi, ratio = self.worst_band()
+        return {
+            "test": ("posterior predictive check of the tapered periodogram's residuals I/lambda: min-p of "
+                     "band_max, band_sq (log band means) and cvm (Cramér-von Mises against Exp(1)); replicates "
+                     "are Gaussian records of the model's autocovariance, tapered as the data"),
+            "p_value": float(self.p_value),
+            "p_values": {k: float(v) for k, v in self.p_values.items()},
+            "alpha": float(self.alpha),
+            "misfit": self.misfit,
+            "n_draws": int(self.n_draws),
+            "statistics": self.statistics,
+            "bands": {
+                "edges_hz": [float(v) for v in self.band_edges_hz],
+                "observed_ratio": [float(v) for v in self.band_ratio],
+                "replicated_q05": [float(v) for v in self.band_replicate_q05],
+                "replicated_q95": [float(v) for v in self.band_replicate_q95],
+            },
+            "worst_band_hz": [lo, hi],
+            "worst_band_ratio": ratio,
+        }
+
+
+# -- the core: arrays in, arrays out ------------------------------------------------------------
+
+def frequency_bands(freq, n_bands: int = N_BANDS, min_bins: int = MIN_BAND_BINS):
+    """Contiguous bands of bins, log-spaced in frequency, each of at least ``min_bins`` bins.
+
+    Parameters
+    ----------
+    freq : ndarray, shape (M,)
+        Increasing positive frequencies (Hz).
+
+    Returns
+    -------
+    starts : ndarray of int, shape (B,)
+        Index of each band's first bin (for ``np.add.reduceat``).
+    edges_hz : ndarray, shape (B + 1,)
+        The bands' frequency edges (the first bin's and past the last bin's frequency).
+    """
+    freq = np.asarray(freq, dtype=float)
+    m = len(freq)
+    if m < min_bins:
+        raise ValueError(f"need at least {min_bins} bins, got {m}")
+    edges = np.exp(np.linspace(np.log(freq[0]), np.log(freq[-1]), n_bands + 1))
+    starts = np.unique(np.searchsorted(freq, edges[:-1], side="left"))
+    bounds = list(starts) + [m]
+    kept = [bounds[0]]
+    for b in bounds[1:-1]:
+        if b - kept[-1] >= min_bins:
+            kept.append(b)
+    if m - kept[-1] < min_bins and len(kept) > 1:
+        kept.pop()  # the last band is too small: merge it into the one before
+    starts = np.asarray(kept, dtype=int)
+    df = freq[1] - freq[0] if m > 1 else freq[0]
+    edges_hz = np.append(freq[starts], freq[-1] + df)
+    return starts, edges_hz
+
+
+def band_log_means(ratio, starts) -> np.ndarray:
+    """``ln`` of the mean of ``ratio`` (..., M) over each band (:func:`frequency_bands`), shape (..., B)."""
+    ratio = np.asarray(ratio, dtype=float)
+    counts = np.diff(np.append(starts, ratio.shape[-1]))
+    with np.errstate(divide="ignore"):
+        return np.log(np.add.reduceat(ratio, starts, axis=-1) / counts)
+
+
+def cvm_exponential(ratio) -> np.ndarray:
+    """Cramér–von Mises distance ``W²`` of each row of ``ratio`` (..., M) from ``Exp(1)``.
+
+    ``W² = 1/(12 M) + sum_i (F(r_(i)) - (2i - 1)/(2M))²`` with ``F(r) = 1 - e^-r``
+    and ``r_(i)`` the sorted values.
+    """
+    r = np.sort(np.asarray(ratio, dtype=float), axis=-1)
+    m = r.shape[-1]
+    u = -np.expm1(-r)
+    grid = (2 * np.arange(1, m + 1) - 1) / (2.0 * m)
+    return 1.0 / (12 * m) + np.sum((u - grid) ** 2, axis=-1)
+
+
+def circulant_eigenvalues(autocov) -> np.ndarray:
+    """Eigenvalues of the ``2N``-point circulant embedding of an autocovariance at lags ``0..N``.
+
+    Parameters
+    ----------
+    autocov : ndarray, shape (S, N + 1)
+        Autocovariance at lags 0..N (signal units²).
+
+    Returns
+    -------
+    ndarray, shape (S, N + 1)
+        The real DFT of the even sequence ``c_0 .. c_N, c_{N-1} .. c_1``,
+        negative rounding clipped to 0.  When ``c`` comes from a non-negative
+        spectrum on the grid of ``1/(2 N T)`` (as the debiased likelihood's does)
+        they are that spectrum's samples, so the embedding is exact.
+    """
+    c = np.atleast_2d(np.asarray(autocov, dtype=float))
+    row = np.concatenate([c, c[:, -2:0:-1]], axis=1)
+    return np.maximum(np.fft.rfft(row, axis=1).real, 0.0)
+
+
+def gaussian_records(eigenvalues, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Stationary Gaussian records of length ``n`` with the circulant's covariance, shape (S, n).
+
+    ``x = irfft(sqrt(eig) rfft(eps))`` on ``2N`` points (``eps`` white, unit
+    variance) has the circulant covariance; its first ``n <= N + 1`` samples
+    have the embedded autocovariance exactly.
+    """
+    eig = np.atleast_2d(np.asarray(eigenvalues, dtype=float))
+    m = 2 * (eig.shape[1] - 1)
+    if n > m // 2 + 1:
+        raise ValueError(f"records of {n} samples need an embedding of at least {2 * (n - 1)} points, got {m}")
+    eps = rng.standard_normal((eig.shape[0], m))
+    return np.fft.irfft(np.sqrt(eig) * np.fft.rfft(eps, axis=1), n=m, axis=1)[:, :n]
+
+
+def tapered_periodograms(records, fraction: float | None = None) -> np.ndarray:
+    """The likelihood's tapered periodogram of each row (mean removed per row), bins ``1 .. n//2 - 1``.
+
+    Row by row equal to :func:`vida_bayes.fit.likelihood.tapered_power` (tested).
+    """
+    from .likelihood import TAPER_FRACTION, taper
+
+    y = np.atleast_2d(np.asarray(records, dtype=float))
+    n = y.shape[1]
+    w = taper(n, TAPER_FRACTION if fraction is None else fraction)
+    Y = np.fft.rfft((y - y.mean(axis=1, keepdims=True)) * w, axis=1)[:, 1 : n // 2] / n
+    return Y.real**2 + Y.imag**2
+
+
+def _tail(reference, values) -> np.ndarray:
+    """Fraction of ``reference`` at or above each of ``values`` (small: extreme)."""
+    ref = np.sort(reference)
+    return 1.0 - np.searchsorted(ref, values, side="left") / len(ref)
+
+
+def posterior_predictive_check(power, lam, replicates, freq, alpha: float = MISFIT_ALPHA,
+                               n_bands: int = N_BANDS, min_bins: int = MIN_BAND_BINS) -> CriticismResult:
+    """The check on arrays: the data's periodogram, the draws' expectations and replicates.
+
+    Parameters
+    ----------
+    power : ndarray, shape (M,)
+        The data's tapered periodogram (signal²).
+    lam : ndarray, shape (S, M)
+        Its expectation under each posterior draw (the likelihood's ``lambda_k(theta_s)``).
+    replicates : ndarray, shape (S, M)
+        One replicated periodogram per draw, drawn from the model at that draw.
+    freq : ndarray, shape (M,)
+        The bins' frequencies (Hz).
+    alpha : float
+        Flag a misfit when the combined p-value is below it.
+    n_bands, min_bins : int
+        See :func:`frequency_bands`.
+
+    Returns
+    -------
+    CriticismResult
+    """
+    power = np.asarray(power, dtype=float)
+    lam = np.atleast_2d(np.asarray(lam, dtype=float))
+    replicates = np.atleast_2d(np.asarray(replicates, dtype=float))
+    S = lam.shape[0]
+    if replicates.shape != lam.shape or power.shape != lam.shape[1:]:
+        raise ValueError(f"shapes: power {power.shape}, lam {lam.shape}, replicates {replicates.shape}")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        obs = power[None, :] / lam
+        rep = replicates / lam
+    starts, edges = frequency_bands(freq, n_bands, min_bins)
+    zo, zr = band_log_means(obs, starts), band_log_means(rep, starts)
+    mu = zr.mean(axis=0)
+    sd = np.maximum(zr.std(axis=0, ddof=1), 1e-12)
+    do, dr = (zo - mu) / sd, (zr - mu) / sd
+    t_obs = {"band_max": np.max(np.abs(do), axis=1), "band_sq": np.mean(do**2, axis=1), "cvm": cvm_exponential(obs)}
+    t_rep = {"band_max": np.max(np.abs(dr), axis=1), "band_sq": np.mean(dr**2, axis=1), "cvm": cvm_exponential(rep)}
+    for t in (t_obs, t_rep):  # a non-finite discrepancy (lambda = 0 somewhere) is as extreme as can be
+        for k in t:
+            t[k] = np.where(np.isfinite(t[k]), t[k], np.inf)
+    p_values = {k: float(np.mean(t_rep[k] >= t_obs[k])) for k in STATISTICS}
+    tail_obs = np.min([_tail(t_rep[k], t_obs[k]) for k in STATISTICS], axis=0)
+    tail_rep = np.min([_tail(t_rep[k], t_rep[k]) for k in STATISTICS], axis=0)
+    p = float(np.mean(tail_rep <= tail_obs))
+    with np.errstate(invalid="ignore"):
+        residuals = power / np.median(lam, axis=0)
+    stats = {k: {"observed_median": float(np.median(t_obs[k])),
+                 "replicated_q05": float(np.quantile(t_rep[k], 0.05)),
+                 "replicated_q95": float(np.quantile(t_rep[k], 0.95))} for k in STATISTICS}
+    return CriticismResult(
+        p_value=p, p_values=p_values, alpha=float(alpha), freq_hz=np.asarray(freq, dtype=float), residuals=residuals,
+        replicate_residuals=rep[0], band_edges_hz=edges, band_ratio=np.exp(np.median(zo, axis=0)),
+        band_replicate_q05=np.exp(np.quantile(zr, 0.05, axis=0)), band_replicate_q95=np.exp(np.quantile(zr, 0.95, axis=0)),
+        n_draws=S, statistics=stats,
+    )
+
+
+# -- the adapter: a fit's model and draws -----------------------------------------------------------
+# The only code here that reads the fit's model: its periodogram (``power``, ``spectrum.freq``), its
+# expected periodogram for draws (``expected_power``) and its signal autocovariance (the debiased
+# kernel's ``autocovariance`` of the spectrum on its fine grid).
+
+_CHUNK = 100
+
+
+def _expected_and_autocovariance(model, theta):
+    """``(lambda (S, M), autocovariance (S, N + 1), sigma_noise (S,))`` of the model at the draws."""
+    import copy
+
+    lam = np.concatenate([model.expected_power(theta[i : i + _CHUNK])[0] for i in range(0, len(theta), _CHUNK)])
+    exact = model
+    if exact.debiased is None:  # a copy, so the fit's own likelihood is left as it was
+        exact = copy.copy(model)
+        exact.use_debiased()
+    cov = []
+    for i in range(0, len(theta), _CHUNK):
+        p, log_fine, log_nyq = exact._fine_log_psd(theta[i : i + _CHUNK])
+        cov.append(exact.debiased.autocovariance(p["omega0"], p["gamma"], log_fine, log_nyq))
+    return lam, np.concatenate(cov), np.exp(theta[:, 2])
+
+
+def criticise_fit(result, n_draws: int = N_DRAWS, seed: int | None = None, alpha: float = MISFIT_ALPHA) -> CriticismResult:
+    """:func:`posterior_predictive_check` of a :class:`~vida_bayes.fit.run.FitResult`'s posterior draws.
+
+    ``n_draws`` draws are picked from the posterior (with replacement only if
+    it holds fewer), each gets one replicated periodogram; ``seed`` (default:
+    the fit's) seeds ``SeedSequence([seed, CRITICISM_STREAM])``.
+    """
+    model = result.model
+    flat = result.flat_theta()
+    rng = np.random.default_rng(np.random.SeedSequence([int(result.seed if seed is None else seed), CRITICISM_STREAM]))
+    pick = rng.choice(len(flat), size=n_draws, replace=len(flat) < n_draws)
+    theta = flat[pick]
+    with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
+        lam, autocov, sigma = _expected_and_autocovariance(model, theta)
+        x = gaussian_records(circulant_eigenvalues(autocov), model.n, rng)
+    x += sigma[:, None] * rng.standard_normal(x.shape)
+    reps = tapered_periodograms(x)
+    return posterior_predictive_check(model.power, lam, reps, model.spectrum.freq, alpha)
+
+
+def plot_criticism(crit: CriticismResult, fig=None):
+    """The check's figure: residuals against frequency with the bands, and their distribution against Exp(1).
+
+    Left: ``I_k / lambda_k`` (points, log scales), the data's band means (line)
+    and the replicates' 90 % range of the band means (shaded); right: the
+    residuals' quantiles against ``Exp(1)``'s, with one replicate's for
+    comparison.  Returns the matplotlib figure (a new one unless ``fig`` is given).
+    """
+    import matplotlib.pyplot as plt
+
+    fig = fig or plt.figure(figsize=(9, 3.4))
+    ax1, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1]})
+    f = crit.freq_hz
+    ax1.loglog(f, crit.residuals, ".", ms=2, color="0.55", label="I / λ (posterior median λ)")
+    e = crit.band_edges_hz
+    ax1.fill_between(np.repeat(e, 2)[1:-1], np.repeat(crit.band_replicate_q05, 2), np.repeat(crit.band_replicate_q95, 2),
+                     color="C0", alpha=0.25, label="band mean, replicates 5–95 %")
+    ax1.step(e, np.append(crit.band_ratio, crit.band_ratio[-1]), where="post", color="C3", label="band mean, data")
+    ax1.axhline(1.0, color="k", lw=0.6)
+    ax1.set_xlabel("frequency (Hz)")
+    ax1.set_ylabel("standardised residual")
+    ax1.set_title(f"posterior predictive check: {crit.p_text()}", fontsize=9)
+    ax1.legend(fontsize=7, loc="lower left")
+    m = len(crit.residuals)
+    q = -np.log1p(-(np.arange(1, m + 1) - 0.5) / m)
+    ax2.plot(q, np.sort(crit.replicate_residuals), color="C0", lw=1, label="one replicate")
+    ax2.plot(q, np.sort(crit.residuals), color="C3", lw=1, label="data")
+    top = max(q[-1], 1.0)
+    ax2.plot([0, top], [0, top], color="k", lw=0.6)
+    ax2.set_xlabel("Exp(1) quantile")
+    ax2.set_ylabel("residual quantile")
+    ax2.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
