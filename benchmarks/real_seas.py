@@ -38,6 +38,9 @@ sys.path.insert(0, str(ROOT))
 
 DATA = ROOT.parent / "shared" / "data"
 OUT = ROOT / "reports" / "real_seas"
+#: Each fit's record and posterior draws (not committed: ~1 MB each), so that the check can be rerun
+#: without refitting (``recheck``).
+FITS = Path(tempfile.gettempdir()) / "real_seas_fits"
 DURATION = {"generic_oscillator": (60.0, 30.0), "sailboat_pitch": (180.0, 10.0), "sailboat_roll": (180.0, 10.0)}
 
 
@@ -68,12 +71,50 @@ def _criticism_record(crit) -> dict:
             "worst_band_hz": d["worst_band_hz"], "worst_band_ratio": d["worst_band_ratio"]}
 
 
-def _fit_and_criticise(y, fps, card, fit_seed, rest=None):
+def _save_fit(part, key, fit, **meta):
+    FITS.mkdir(parents=True, exist_ok=True)
+    np.savez(FITS / f"{part}_{key.replace(':', '_')}.npz", y=fit.model.y, dt=fit.model.dt, theta=fit.flat_theta(),
+             seed=fit.seed, likelihood=fit.model.likelihood_kind, meta=json.dumps(meta))
+
+
+def _fit_and_criticise(y, fps, card, fit_seed, rest=None, part=None, key=None):
     from vida_bayes.fit.criticism import criticise_fit
     from vida_bayes.fit.run import fit_signal
 
     fit = fit_signal(y, 1.0 / fps, card, method="bayes", seed=fit_seed, progress=False, rest=rest)
+    if part is not None:
+        _save_fit(part, key, fit, card=card.name)
     return fit, criticise_fit(fit)
+
+
+def recheck(part: str):
+    """The check again on the saved records and draws (after a change to it), without refitting: prints p-values."""
+    import copy
+    from types import SimpleNamespace
+
+    from vida_bayes.cards import load_card
+    from vida_bayes.fit.criticism import criticise_fit
+    from vida_bayes.fit.model import OscillatorModel
+    from vida_bayes.fit.run import RestSpec
+    from vida_bayes.simulate._card import calibration_rest
+
+    out = []
+    for path in sorted(FITS.glob(f"{part}_*.npz")):
+        z = np.load(path)
+        meta = json.loads(str(z["meta"]))
+        card = boat_card(BOATS[meta["boat"]], meta.get("sea_spectrum")) if "boat" in meta else load_card(meta["card"])
+        y, dt = z["y"], float(z["dt"])
+        rest = RestSpec.from_card(card) if "boat" in meta else calibration_rest(card)
+        ph = copy.copy(card.phenomenon).bind(y, dt, rest, {}) if card.phenomenon is not None else None
+        model = OscillatorModel(y, dt, card, phenomenon=ph)
+        if "debiased" in str(z["likelihood"]):
+            model.use_debiased()
+        theta = z["theta"]
+        res = SimpleNamespace(model=model, seed=int(z["seed"]), flat_theta=lambda theta=theta: theta)
+        crit = criticise_fit(res)
+        out.append({"file": path.name, **_criticism_record(crit)})
+        print(path.name, f"p = {crit.p_value:.4f}", crit.p_values, flush=True)
+    return out
 
 
 def false_alarm(card_name: str, n_sims: int, seed: int, part: str | None = None, second_mode: bool = False):
@@ -108,7 +149,7 @@ def false_alarm(card_name: str, n_sims: int, seed: int, part: str | None = None,
             share = sim_rng.uniform(0.2, 0.5)
             y = y + x2 * np.sqrt(share * x1.var() / x2.var())
             extra = {"second_mode_hz": float(f2), "second_zeta": float(z2), "variance_share": float(share)}
-        fit, crit = _fit_and_criticise(y, fps, card, fit_seed, rest=calibration_rest(card))
+        fit, crit = _fit_and_criticise(y, fps, card, fit_seed, rest=calibration_rest(card), part=part, key=key)
         p = fit.physical()
         rec = {"key": key, "card": card_name, "index": i, "fit_seed": fit_seed, **_criticism_record(crit), **extra,
                "f0": _interval(p["f0"].ravel(), sim.params["f0"]), "zeta": _interval(p["zeta"].ravel(), sim.params["zeta"]),
@@ -203,6 +244,7 @@ def boat_case(part: str, key: str, boat_name: str, eta_record, seed: int, extra:
     from vida_bayes.fit.run import fit_signal
 
     fit = fit_signal(rec.y, 1.0 / fps, card, method="bayes", seed=seed, progress=False)
+    _save_fit(part, key, fit, boat=boat_name, sea_spectrum=sea_spectrum)
     with tempfile.TemporaryDirectory() as tmp:
         summary = write_fit_folder(fit, Path(tmp) / "fit", seed=seed)
     par = summary["parameters"]
@@ -360,6 +402,8 @@ def main():
             print(f"no {DATA / 'cdip067_waves.nc'}", file=sys.stderr)
             return 2
         cdip(opt("--cases", 12), opt("--sea-spectrum", "") or None)
+    elif part == "recheck":
+        recheck(args[1])
     elif part == "report":
         report()
     else:

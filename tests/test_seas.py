@@ -117,3 +117,50 @@ def test_gaussian_sea_record_has_the_spectrum_height():
 def test_jonswap_rejects_gamma_below_one():
     with pytest.raises(ValueError):
         seas.jonswap_normalisation(0.5)
+
+
+LOGN = lambda median, sigma=0.5: {"dist": "lognormal", "median": median, "sigma": sigma}  # noqa: E731
+
+
+def test_sea_models_evaluate_their_spectra_per_walker():
+    f = np.linspace(0.02, 1.0, 200)
+    table = {"hs": LOGN(1.0), "tp": LOGN(6.0), "hs_swell": LOGN(0.8), "tp_swell": LOGN(16.0), "shape": LOGN(1.5),
+             "shape_swell": LOGN(3.0), "tail": LOGN(5.0, 0.1), "cutoff": LOGN(8.0), "peak_enhancement": 2.0}
+    cases = {
+        "jonswap": ([1.2, 7.0], lambda v: seas.jonswap(f, v[0], v[1], 2.0)),
+        "jonswap_sum": ([1.2, 7.0, 0.9, 15.0], lambda v: seas.jonswap_sum(f, [(v[0], v[1], 2.0), (v[2], v[3], 5.0)])),
+        "ochi_hubble": ([1.2, 7.0, 1.4, 0.9, 15.0, 2.5], lambda v: seas.ochi_hubble(f, v[3], v[4], v[5], v[0], v[1], v[2])),
+        "generalised": ([1.2, 7.0, 5.5, 9.0], lambda v: seas.generalised_pm(f, *v)),
+    }
+    for kind, (values, reference) in cases.items():
+        model, priors = seas.sea_model_from_table(kind, table)
+        assert model.names == tuple("log_" + k for k in seas.SEA_KINDS[kind]) and len(priors) == len(values)
+        z = np.log([values, values])
+        out = model.log_psd(f, z)
+        assert out.shape == (2, len(f))
+        np.testing.assert_allclose(np.exp(out[1]), reference(values), rtol=1e-10)
+    hs = seas.sea_model_from_table("ochi_hubble", table)[0].total_hs(np.log([[1.2, 7.0, 1.4, 0.9, 15.0, 2.5]]))
+    assert hs[0] == pytest.approx(np.hypot(1.2, 0.9))
+
+
+def test_two_component_seas_keep_the_swell_below_the_wind_sea_in_frequency():
+    table = {"hs": LOGN(1.0), "tp": LOGN(6.0), "hs_swell": LOGN(0.8), "tp_swell": LOGN(16.0)}
+    model, _ = seas.sea_model_from_table("jonswap_sum", table)
+    lp = model.log_prior_extra(np.log([[1.0, 6.0, 1.0, 16.0], [1.0, 16.0, 1.0, 6.0]]))
+    assert lp[0] == 0.0 and lp[1] == -np.inf
+
+
+def test_sea_model_tables_are_validated():
+    from vida_bayes._errors import VidaInputError
+
+    good = {"hs": LOGN(1.0), "tp": LOGN(6.0)}
+    with pytest.raises(VidaInputError, match="one of free, jonswap"):
+        seas.sea_model_from_table("bretschneider", good)
+    with pytest.raises(VidaInputError, match=r"needs a \[phenomenon.hs_swell\] prior"):
+        seas.sea_model_from_table("jonswap_sum", good)
+    with pytest.raises(VidaInputError, match="phenomenon.tp: positive"):
+        seas.sea_model_from_table("jonswap", {"hs": LOGN(1.0), "tp": {"dist": "normal", "mean": 6.0, "sd": 1.0}})
+    with pytest.raises(VidaInputError, match="tail exponent must exceed 1"):
+        seas.sea_model_from_table("generalised", {**good, "tail": LOGN(2.0, 0.5), "cutoff": LOGN(8.0)})
+    with pytest.raises(VidaInputError, match="peak_enhancement"):
+        seas.sea_model_from_table("jonswap", {**good, "peak_enhancement": 0.5})

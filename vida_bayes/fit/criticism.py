@@ -21,9 +21,11 @@ those of replicated periodograms, one per posterior draw ``theta_s``:
 * **Discrepancies**, each computed for the data and for the replicate under
   the same ``theta_s``: (1) ``band_max``, the largest standardised deviation of
   the band-smoothed log residual ``z_b = ln mean_{k in b} r_k`` over bands
-  log-spaced in frequency (:func:`frequency_bands`), standardised by the
-  replicates' mean and sd of ``z_b``: a localised misfit; (2) ``band_sq``, the
-  mean square of the same deviations: a broad misfit of the shape; (3)
+  log-spaced in frequency (:func:`frequency_bands`) at several widths
+  (:data:`BAND_SCALES`: a scan over scales, so that a misfit spread over two
+  narrow bands is seen whole in a wider one), standardised by the replicates'
+  mean and sd of ``z_b``: a localised misfit; (2) ``band_sq``, the mean square
+  of the deviations over the :data:`N_BANDS` bands: a broad misfit of the shape; (3)
   ``cvm``, the Cramér–von Mises distance of all ``r_k`` from ``Exp(1)``: the
   wrong distribution.
 * **p-value.** The three are combined by their smallest tail probability
@@ -64,9 +66,12 @@ __all__ = [
 MISFIT_ALPHA = 0.01
 #: Posterior draws (each with one replicated periodogram) the check uses.
 N_DRAWS = 400
-#: Bands log-spaced over the record's bins, and the fewest bins a band may hold (smaller ones merge).
+#: Bands log-spaced over the record's bins (the figure's and ``band_sq``'s), and the fewest bins a band may
+#: hold (smaller ones merge).
 N_BANDS = 16
 MIN_BAND_BINS = 4
+#: The band counts ``band_max`` scans (each log-spaced over the whole record's bins).
+BAND_SCALES = (4, 8, 16, 32)
 #: ``SeedSequence([fit seed, CRITICISM_STREAM])`` chooses the draws and the replicates.
 CRITICISM_STREAM = 28
 STATISTICS = ("band_max", "band_sq", "cvm")
@@ -112,18 +117,20 @@ class CriticismResult:
     band_replicate_q95: np.ndarray
     n_draws: int
     statistics: dict = field(default_factory=dict)
+    #: every band ``band_max`` scans: edges (Hz, shape (K, 2)), the data's band mean of ``r_k`` and its
+    #: standardised deviation (medians over draws)
+    scan_edges_hz: np.ndarray = None
+    scan_ratio: np.ndarray = None
+    scan_deviation: np.ndarray = None
 
     @property
     def misfit(self) -> bool:
         return bool(self.p_value < self.alpha)
 
     def worst_band(self) -> tuple[float, float, float]:
-        """``(lo_hz, hi_hz, ratio)`` of the band whose data lie farthest outside the replicates' range (in log)."""
-        lo, hi, r = np.log(self.band_replicate_q05), np.log(self.band_replicate_q95), np.log(self.band_ratio)
-        half = np.maximum(0.5 * (hi - lo), 1e-12)
-        dev = np.abs(r - 0.5 * (hi + lo)) / half
-        b = int(np.argmax(dev))
-        return float(self.band_edges_hz[b]), float(self.band_edges_hz[b + 1]), float(self.band_ratio[b])
+        """``(lo_hz, hi_hz, ratio)`` of the scanned band with the largest standardised deviation (median over draws)."""
+        b = int(np.argmax(np.abs(self.scan_deviation)))
+        return float(self.scan_edges_hz[b, 0]), float(self.scan_edges_hz[b, 1]), float(self.scan_ratio[b])
 
     def p_text(self) -> str:
         floor = 1.0 / self.n_draws
@@ -145,8 +152,9 @@ class CriticismResult:
         lo, hi, ratio = self.worst_band()
         return {
             "test": ("posterior predictive check of the tapered periodogram's residuals I/lambda: min-p of "
-                     "band_max, band_sq (log band means) and cvm (Cramér-von Mises against Exp(1)); replicates "
-                     "are Gaussian records of the model's autocovariance, tapered as the data"),
+                     "band_max (log band means, scanned over 4-32 log-spaced bands), band_sq (16 bands) and cvm "
+                     "(Cramér-von Mises against Exp(1)); replicates are Gaussian records of the model's "
+                     "autocovariance, tapered as the data"),
             "p_value": float(self.p_value),
             "p_values": {k: float(v) for k, v in self.p_values.items()},
             "alpha": float(self.alpha),
@@ -271,6 +279,13 @@ def tapered_periodograms(records, fraction: float | None = None) -> np.ndarray:
     return Y.real**2 + Y.imag**2
 
 
+def _standardised(zo, zr):
+    """``(zo - mu) / sd`` and ``(zr - mu) / sd`` with the replicates' ``mu``, ``sd`` per column."""
+    mu = zr.mean(axis=0)
+    sd = np.maximum(zr.std(axis=0, ddof=1), 1e-12)
+    return (zo - mu) / sd, (zr - mu) / sd
+
+
 def _tail(reference, values) -> np.ndarray:
     """Fraction of ``reference`` at or above each of ``values`` (small: extreme)."""
     ref = np.sort(reference)
@@ -311,11 +326,14 @@ def posterior_predictive_check(power, lam, replicates, freq, alpha: float = MISF
         rep = replicates / lam
     starts, edges = frequency_bands(freq, n_bands, min_bins)
     zo, zr = band_log_means(obs, starts), band_log_means(rep, starts)
-    mu = zr.mean(axis=0)
-    sd = np.maximum(zr.std(axis=0, ddof=1), 1e-12)
-    do, dr = (zo - mu) / sd, (zr - mu) / sd
-    t_obs = {"band_max": np.max(np.abs(do), axis=1), "band_sq": np.mean(do**2, axis=1), "cvm": cvm_exponential(obs)}
-    t_rep = {"band_max": np.max(np.abs(dr), axis=1), "band_sq": np.mean(dr**2, axis=1), "cvm": cvm_exponential(rep)}
+    do, dr = _standardised(zo, zr)
+    # the scan: every band of every scale, standardised alike
+    scan = [frequency_bands(freq, nb, min_bins) for nb in sorted(set(BAND_SCALES) | {n_bands})]
+    so_raw = np.concatenate([band_log_means(obs, st) for st, _ in scan], axis=1)
+    so, sr = _standardised(so_raw, np.concatenate([band_log_means(rep, st) for st, _ in scan], axis=1))
+    scan_edges = np.concatenate([np.stack([e[:-1], e[1:]], axis=1) for _, e in scan])
+    t_obs = {"band_max": np.max(np.abs(so), axis=1), "band_sq": np.mean(do**2, axis=1), "cvm": cvm_exponential(obs)}
+    t_rep = {"band_max": np.max(np.abs(sr), axis=1), "band_sq": np.mean(dr**2, axis=1), "cvm": cvm_exponential(rep)}
     for t in (t_obs, t_rep):  # a non-finite discrepancy (lambda = 0 somewhere) is as extreme as can be
         for k in t:
             t[k] = np.where(np.isfinite(t[k]), t[k], np.inf)
@@ -332,7 +350,8 @@ def posterior_predictive_check(power, lam, replicates, freq, alpha: float = MISF
         p_value=p, p_values=p_values, alpha=float(alpha), freq_hz=np.asarray(freq, dtype=float), residuals=residuals,
         replicate_residuals=rep[0], band_edges_hz=edges, band_ratio=np.exp(np.median(zo, axis=0)),
         band_replicate_q05=np.exp(np.quantile(zr, 0.05, axis=0)), band_replicate_q95=np.exp(np.quantile(zr, 0.95, axis=0)),
-        n_draws=S, statistics=stats,
+        n_draws=S, statistics=stats, scan_edges_hz=scan_edges, scan_ratio=np.exp(np.median(so_raw, axis=0)),
+        scan_deviation=np.median(so, axis=0),
     )
 
 

@@ -26,6 +26,7 @@ wave card's adapter lives in :mod:`vida_bayes.phenomena.waves`.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -44,6 +45,9 @@ __all__ = [
     "significant_height",
     "peak_frequency",
     "gaussian_sea_record",
+    "SeaModel",
+    "SEA_KINDS",
+    "sea_model_from_table",
 ]
 
 #: JONSWAP's peak widths below and above the peak (DNV-RP-C205 Eq. 3.5.5).
@@ -231,3 +235,112 @@ def gaussian_sea_record(psd, duration: float, dt: float, rng: np.random.Generato
     E = np.fft.rfft(rng.standard_normal(n)) * np.sqrt(np.maximum(psd(np.maximum(f, 1e-300)), 0.0) / (2.0 * dt))
     E[0] = 0.0
     return np.arange(n) * dt, np.fft.irfft(E, n=n)
+
+
+# -- sea models for a wave card: sampled coordinates -> ln S at the bins ------------------------------
+
+@dataclass(frozen=True)
+class SeaModel:
+    """A parametric sea spectrum as a wave card samples it: ``ln S(f)`` from log-scale coordinates.
+
+    Attributes
+    ----------
+    kind : str
+        ``"jonswap"``, ``"jonswap_sum"``, ``"ochi_hubble"`` or ``"generalised"`` (:data:`SEA_KINDS`).
+    keys : tuple of str
+        The card's prior tables, in the order of the sampled coordinates ``ln value``
+        (``hs``, ``tp`` first: the sea's, or the wind sea's for the two-component kinds).
+    fixed : dict
+        Shape constants the card fixes (JONSWAP's ``peak_enhancement``, ``swell_peak_enhancement``).
+    """
+
+    kind: str
+    keys: tuple
+    fixed: dict
+
+    @property
+    def names(self) -> tuple:
+        """The sampled coordinates' names (``log_`` + key)."""
+        return tuple("log_" + k for k in self.keys)
+
+    def log_psd(self, freq, z) -> np.ndarray:
+        """``ln S`` (m²/Hz) at ``freq`` (M,) for coordinates ``z`` (W, P): shape (W, M)."""
+        z = np.atleast_2d(np.asarray(z, dtype=float))
+        v = {k: np.exp(z[:, i])[:, None] for i, k in enumerate(self.keys)}
+        f = np.asarray(freq, dtype=float)[None, :]
+        with np.errstate(divide="ignore", under="ignore"):
+            if self.kind == "jonswap":
+                return _log_jonswap_columns(f, v["hs"], v["tp"], self.fixed["peak_enhancement"])
+            if self.kind == "generalised":
+                return log_generalised_pm(f, v["hs"], v["tp"], v["tail"], v["cutoff"])
+            if self.kind == "jonswap_sum":
+                return np.logaddexp(_log_jonswap_columns(f, v["hs"], v["tp"], self.fixed["peak_enhancement"]),
+                                    _log_jonswap_columns(f, v["hs_swell"], v["tp_swell"],
+                                                         self.fixed["swell_peak_enhancement"]))
+            if self.kind == "ochi_hubble":
+                return np.logaddexp(log_generalised_pm(f, v["hs"], v["tp"], 4 * v["shape"] + 1, 4.0),
+                                    log_generalised_pm(f, v["hs_swell"], v["tp_swell"], 4 * v["shape_swell"] + 1, 4.0))
+        raise ValueError(f"unknown sea kind {self.kind!r}")
+
+    def log_prior_extra(self, z) -> np.ndarray:
+        """Order constraint of the two-component kinds (the swell's period above the wind sea's), else 0; (W,)."""
+        z = np.atleast_2d(np.asarray(z, dtype=float))
+        if "tp_swell" not in self.keys:
+            return np.zeros(z.shape[0])
+        ok = z[:, self.keys.index("tp_swell")] > z[:, self.keys.index("tp")]
+        return np.where(ok, 0.0, -np.inf)
+
+    def total_hs(self, z) -> np.ndarray:
+        """``H_s`` of the whole sea (m), ``sqrt`` of the components' ``H_s²`` sum; (W,)."""
+        z = np.atleast_2d(np.asarray(z, dtype=float))
+        hs2 = sum(np.exp(2 * z[:, self.keys.index(k)]) for k in ("hs", "hs_swell") if k in self.keys)
+        return np.sqrt(hs2)
+
+
+def _log_jonswap_columns(f, hs, tp, gamma):
+    """``ln`` JONSWAP (exact normalisation) for columns ``hs``, ``tp`` (W, 1) at ``f`` (1, M)."""
+    a = jonswap_normalisation(gamma)
+    x = f * tp
+    return np.log(a) + log_generalised_pm(f, hs, tp, 5.0, 4.0) + np.log(gamma) * _peak_enhancement_exponent(x)
+
+
+#: The sea kinds a wave card may name, and the prior tables each needs (log-scale priors).
+SEA_KINDS = {
+    "jonswap": ("hs", "tp"),
+    "jonswap_sum": ("hs", "tp", "hs_swell", "tp_swell"),
+    "ochi_hubble": ("hs", "tp", "shape", "hs_swell", "tp_swell", "shape_swell"),
+    "generalised": ("hs", "tp", "tail", "cutoff"),
+}
+
+
+def sea_model_from_table(kind: str, table: dict, where: str = "phenomenon"):
+    """The :class:`SeaModel` of ``kind`` and its priors (:class:`~vida_bayes.priors.Prior`, log-scale) from a card table.
+
+    Raises :class:`~vida_bayes._errors.VidaInputError` (one line, naming the key) for an unknown
+    kind, a missing prior or a prior that is not on the log scale; for ``generalised`` the
+    tail exponent must lie above 1 (its prior's support, or 99.9 % of it, too).
+    """
+    from .._errors import VidaInputError
+    from ..priors import parse_prior
+
+    if kind not in SEA_KINDS:
+        raise VidaInputError(f"{where}.spectrum: one of {', '.join(['free', *SEA_KINDS])}; got {kind!r}")
+    priors = []
+    for key in SEA_KINDS[kind]:
+        if key not in table:
+            raise VidaInputError(f"{where}.spectrum = {kind!r} needs a [{where}.{key}] prior")
+        p = parse_prior(key, table[key], f"{where}.{key}")
+        if not p.log_scale:
+            raise VidaInputError(f"{where}.{key}: positive; use a lognormal or loguniform prior")
+        priors.append(p)
+    if kind == "generalised":
+        p = priors[SEA_KINDS[kind].index("tail")]
+        low = p.a if p.dist == "loguniform" else p.a * np.exp(-3.1 * p.b)
+        if not low > 1.0:
+            raise VidaInputError(f"{where}.tail: the tail exponent must exceed 1 (its prior reaches {low:.3g})")
+    fixed = {}
+    for key, default in (("peak_enhancement", 3.3), ("swell_peak_enhancement", 5.0)):
+        fixed[key] = float(table.get(key, default))
+        if not 1.0 <= fixed[key] <= 10.0:
+            raise VidaInputError(f"{where}.{key}: JONSWAP's gamma must lie in [1, 10], got {fixed[key]:g}")
+    return SeaModel(kind, SEA_KINDS[kind], fixed), priors
