@@ -164,3 +164,50 @@ def test_sea_model_tables_are_validated():
         seas.sea_model_from_table("generalised", {**good, "tail": LOGN(2.0, 0.5), "cutoff": LOGN(8.0)})
     with pytest.raises(VidaInputError, match="peak_enhancement"):
         seas.sea_model_from_table("jonswap", {**good, "peak_enhancement": 0.5})
+
+
+def _pitch_card_with(spectrum, **tables):
+    import tomllib
+    from pathlib import Path
+
+    from vida_bayes.cards import card_from_dict
+
+    raw = tomllib.loads((Path(__file__).resolve().parents[1] / "models" / "sailboat_pitch.toml").read_text())
+    raw["phenomenon"]["spectrum"] = spectrum
+    raw["phenomenon"].update(tables)
+    raw["sampler"]["n_walkers"] = 40  # at least twice the parameters (17 with the six-parameter sea)
+    return card_from_dict(raw)
+
+
+def test_a_wave_card_samples_an_ochi_hubble_sea():
+    from vida_bayes.simulate._card import prior_model
+
+    card = _pitch_card_with("ochi_hubble", hs_swell=LOGN(0.8), tp_swell=LOGN(16.0, 0.3), shape=LOGN(1.5),
+                            shape_swell=LOGN(3.0))
+    model = prior_model(card, 1800, 0.1)
+    names = model.names[model.n_base :]
+    assert names == ["log_hull_along", "log_draft", "log_hs", "log_tp", "log_shape", "log_hs_swell", "log_tp_swell",
+                     "log_shape_swell"]
+    theta = model.sample_prior(np.random.default_rng(0), 4)
+    gain, _ = model.phenomenon.log_gain(model, theta)
+    ph = model.phenomenon
+    from vida_bayes.phenomena.waves import hull_transfer
+
+    for w in range(4):
+        v = np.exp(theta[w, model.n_base :])
+        hull = hull_transfer(model.omega, v[0], v[1], ph.median("hull_height"), ph.median("added_inertia"))
+        sea = seas.ochi_hubble(model.spectrum.freq, v[5], v[6], v[7], v[2], v[3], v[4])
+        np.testing.assert_allclose(np.exp(gain[w]), hull**2 * sea + 1e-300 * sea, rtol=1e-8)
+    # the prior keeps the swell's period above the wind sea's
+    bad = theta[:1].copy()
+    bad[0, model.n_base + 3], bad[0, model.n_base + 6] = np.log(16.0), np.log(6.0)
+    assert model.log_prior(bad)[0] == -np.inf and np.all(np.isfinite(model.log_prior(theta)))
+
+
+def test_a_wave_card_refuses_an_unknown_sea_or_a_missing_prior():
+    from vida_bayes._errors import VidaInputError
+
+    with pytest.raises(VidaInputError, match="phenomenon.spectrum: one of free, jonswap"):
+        _pitch_card_with("torsethaugen")
+    with pytest.raises(VidaInputError, match=r"needs a \[phenomenon.hs_swell\] prior"):
+        _pitch_card_with("jonswap_sum")

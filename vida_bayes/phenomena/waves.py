@@ -93,6 +93,19 @@ def log_jonswap(f, hs, tp, gamma: float = 3.3, out=None, scratch=None):
     return out if out.ndim else float(out)
 
 
+def _sea_psd(sea, z):
+    """A :class:`~vida_bayes.phenomena.seas.SeaModel`'s PSD (m²/Hz) at coordinates ``z`` as a function of Hz."""
+
+    def psd(f):
+        f = np.asarray(f, dtype=float)
+        out = np.zeros_like(f)
+        pos = f > 0
+        out[pos] = np.exp(sea.log_psd(f[pos], z[None]))[0]
+        return out
+
+    return psd
+
+
 def jonswap_psd(hs: float, tp: float, gamma: float = 3.3):
     """One-sided JONSWAP elevation PSD (m²/Hz) as a function of frequency (Hz)."""
 
@@ -259,7 +272,11 @@ class WavePhenomenon(Phenomenon):
         "water_density": "kg/m^3 (cancels in the moment over inertia; kept for the record)",
         "added_inertia": "factor on the dry inertia (1 = none)",
     }
-    OTHER_KEYS = {"axis", "wave_direction_deg", "spectrum", "peak_enhancement", "hs", "tp", "water_depth"}
+    OTHER_KEYS = {"axis", "wave_direction_deg", "spectrum", "peak_enhancement", "hs", "tp", "water_depth",
+                  # the other sea kinds' keys (phenomena/seas.py: SEA_KINDS)
+                  "hs_swell", "tp_swell", "shape", "shape_swell", "tail", "cutoff", "swell_peak_enhancement"}
+    #: the sea model of ``spectrum`` = one of :data:`~vida_bayes.phenomena.seas.SEA_KINDS` but "jonswap", else ``None``
+    sea = None
 
     def validate(self):
         axis = self.table.get("axis", "pitch")
@@ -281,11 +298,15 @@ class WavePhenomenon(Phenomenon):
         else:
             raise VidaInputError(f'phenomenon.water_depth: a depth in m > 0, or "deep"; got {depth!r}')
         self.spectrum = self.table.get("spectrum", "free")
-        if self.spectrum not in ("free", "jonswap"):
-            raise VidaInputError(f"phenomenon.spectrum: 'free' or 'jonswap', got {self.spectrum!r}")
         names = ["log_hull_along", "log_draft"]
         self.spectrum_priors = []
-        if self.spectrum == "jonswap":
+        if self.spectrum not in ("free", "jonswap"):
+            # the sea kinds for real seas (issue 28): phenomena/seas.py parses and evaluates them
+            from .seas import sea_model_from_table
+
+            self.sea, self.spectrum_priors = sea_model_from_table(self.spectrum, self.table)
+            names += list(self.sea.names)
+        elif self.spectrum == "jonswap":
             from ..priors import parse_prior
 
             for key in ("hs", "tp"):
@@ -306,10 +327,12 @@ class WavePhenomenon(Phenomenon):
 
     def log_eta_shape(self, model, theta, omega=None):
         """``ln`` of the parametric part of ``G_eta`` at the bins (JONSWAP), or 0 for the free spectrum."""
-        if self.spectrum != "jonswap":
+        if self.spectrum == "free":
             return 0.0
         theta = np.atleast_2d(theta)
         freq = model.spectrum.freq if omega is None else omega / (2 * np.pi)
+        if self.sea is not None:
+            return self.sea.log_psd(freq, theta[:, model.n_base + 2 : model.n_base + 2 + len(self.sea.keys)])
         hs = np.exp(theta[:, model.n_base + 2])[:, None]
         tp = np.exp(theta[:, model.n_base + 3])[:, None]
         return log_jonswap(freq[None, :], hs, tp, self.peak_enhancement)
@@ -330,7 +353,7 @@ class WavePhenomenon(Phenomenon):
 
     def scale_coordinate(self, model):
         # G_eta is proportional to H_s^2 (JONSWAP); the free spectrum's knots carry the scale themselves
-        return (model.n_base + 2, 2.0) if self.spectrum == "jonswap" else None
+        return (model.n_base + 2, 2.0) if self.spectrum != "free" else None
 
     def _grid(self, omega, walkers):
         """Wavenumbers of a frequency grid and scratch arrays, kept for the grids the likelihood uses."""
@@ -358,7 +381,24 @@ class WavePhenomenon(Phenomenon):
             hs = np.exp(theta[:, model.n_base + 2])[:, None]
             tp = np.exp(theta[:, model.n_base + 3])[:, None]
             gain += log_jonswap(freq[None, :], hs, tp, self.peak_enhancement, out=s1, scratch=(s2, s3))
+        elif self.sea is not None:
+            gain += self.sea.log_psd(freq, theta[:, model.n_base + 2 : model.n_base + 2 + len(self.sea.keys)])
         return gain, np.full(gain.shape[0], -np.inf)
+
+    def log_prior(self, z):
+        out = super().log_prior(z)
+        if self.sea is not None:  # a two-component sea: the swell's period above the wind sea's
+            out = out + self.sea.log_prior_extra(z[:, 2:])
+        return out
+
+    def sample_prior(self, rng, size):
+        z = super().sample_prior(rng, size)
+        if self.sea is not None:  # the prior truncated to the components' order, as log_prior has it
+            bad = ~np.isfinite(self.sea.log_prior_extra(z[:, 2:]))
+            while bad.any():
+                z[bad] = super().sample_prior(rng, int(bad.sum()))
+                bad = ~np.isfinite(self.sea.log_prior_extra(z[:, 2:]))
+        return z
 
     def derive(self, result, idx, theta, force, t, rng):
         from ..fit.force import latent_draws
@@ -451,6 +491,12 @@ class WavePhenomenon(Phenomenon):
                     hs, tp = (float(np.exp(p.sample(rng))) for p in self.spectrum_priors)
             psd = jonswap_psd(hs, tp, gamma)
             sea = {"jonswap_hs": hs, "jonswap_tp": tp}
+            if self.sea is not None and from_prior:
+                z = np.array([p.sample(rng) for p in self.spectrum_priors], dtype=float)
+                while not np.isfinite(self.sea.log_prior_extra(z[None])[0]):  # the components' order
+                    z = np.array([p.sample(rng) for p in self.spectrum_priors], dtype=float)
+                psd = _sea_psd(self.sea, z)
+                sea = {("jonswap_" + k if k in ("hs", "tp") else k): float(np.exp(v)) for k, v in zip(self.sea.keys, z)}
 
         def generator(m, hstep, rng):
             f = np.fft.rfftfreq(m, d=hstep)
