@@ -25,6 +25,7 @@ tables from those files.  Run with ``nice``; the boats take ~100-200 s per fit o
 from __future__ import annotations
 
 import json
+import os
 import sys
 import tempfile
 import time
@@ -88,7 +89,11 @@ def _fit_and_criticise(y, fps, card, fit_seed, rest=None, part=None, key=None):
 
 
 def recheck(part: str):
-    """The check again on the saved records and draws (after a change to it), without refitting: prints p-values."""
+    """The check again on the saved records and draws (after a change to it), without refitting.
+
+    Rewrites the check's fields of ``reports/real_seas/<part>.jsonl`` (the old ones kept under
+    ``"criticism_before_recheck"``) for every record whose draws are saved.
+    """
     import copy
     from types import SimpleNamespace
 
@@ -98,8 +103,12 @@ def recheck(part: str):
     from vida_bayes.fit.run import RestSpec
     from vida_bayes.simulate._card import calibration_rest
 
-    out = []
-    for path in sorted(FITS.glob(f"{part}_*.npz")):
+    recs = _load(part)
+    for r in recs:
+        path = FITS / f"{part}_{r['key'].replace(':', '_')}.npz"
+        if not path.is_file():
+            print(f"{part} {r['key']}: no saved draws, left as it was", file=sys.stderr)
+            continue
         z = np.load(path)
         meta = json.loads(str(z["meta"]))
         card = boat_card(BOATS[meta["boat"]], meta.get("sea_spectrum")) if "boat" in meta else load_card(meta["card"])
@@ -110,52 +119,14 @@ def recheck(part: str):
         if "debiased" in str(z["likelihood"]):
             model.use_debiased()
         theta = z["theta"]
-        res = SimpleNamespace(model=model, seed=int(z["seed"]), flat_theta=lambda theta=theta: theta)
-        crit = criticise_fit(res)
-        out.append({"file": path.name, **_criticism_record(crit)})
-        print(path.name, f"p = {crit.p_value:.4f}", crit.p_values, flush=True)
-    return out
-
-
-def false_alarm(card_name: str, n_sims: int, seed: int, part: str | None = None, second_mode: bool = False):
-    """The card's calibration design (optionally with a second mode added to the record)."""
-    from vida_bayes.calibration._sim import simulation_seeds
-    from vida_bayes.cards import load_card
-    from vida_bayes.simulate import simulate_oscillator, white_psd
-    from vida_bayes.simulate._card import calibration_rest, truth_from_prior
-
-    part = part or f"false_alarm_{card_name}"
-    card = load_card(card_name)
-    duration, fps = DURATION[card_name]
-    done = _done(part)
-    for i in range(n_sims):
-        key = f"{seed}:{i}"
-        if key in done:
-            continue
-        t0 = time.perf_counter()
-        sim_rng, fit_seed, _ = simulation_seeds(seed, i)
-        kwargs, _theta = truth_from_prior(card, duration, fps, sim_rng)
-        sim = simulate_oscillator(duration=duration, fps=fps, rng=sim_rng, **kwargs)
-        y = sim.y
-        extra = {}
-        if second_mode:
-            # a second mode at 1.9-2.6 f0 (below Nyquist), zeta 0.01-0.02, with 20-50 % of the first's variance
-            f2 = min(sim.params["f0"] * sim_rng.uniform(1.9, 2.6), 0.4 * fps)
-            z2 = sim_rng.uniform(0.01, 0.02)
-            w2 = 2 * np.pi * f2
-            m2 = simulate_oscillator(w2, 2 * z2 * w2, white_psd(1.0), duration, fps, 0.0, rng=sim_rng)
-            x1 = sim.x - sim.x.mean()
-            x2 = m2.x - m2.x.mean()
-            share = sim_rng.uniform(0.2, 0.5)
-            y = y + x2 * np.sqrt(share * x1.var() / x2.var())
-            extra = {"second_mode_hz": float(f2), "second_zeta": float(z2), "variance_share": float(share)}
-        fit, crit = _fit_and_criticise(y, fps, card, fit_seed, rest=calibration_rest(card), part=part, key=key)
-        p = fit.physical()
-        rec = {"key": key, "card": card_name, "index": i, "fit_seed": fit_seed, **_criticism_record(crit), **extra,
-               "f0": _interval(p["f0"].ravel(), sim.params["f0"]), "zeta": _interval(p["zeta"].ravel(), sim.params["zeta"]),
-               "fit_warnings": list(fit.warnings), "elapsed_s": time.perf_counter() - t0}
-        rec["covered"] = rec["f0"]["covered"] and rec["zeta"]["covered"]
-        _append(part, rec)
+        crit = criticise_fit(SimpleNamespace(model=model, seed=int(z["seed"]), flat_theta=lambda theta=theta: theta))
+        new = _criticism_record(crit)
+        r.setdefault("criticism_before_recheck", {k: r.get(k) for k in new})
+        r.update(new)
+        if "criticism" in r:
+            r["criticism"] = crit.as_dict()
+        print(part, r["key"], f"p = {crit.p_value:.4f}", crit.p_values, flush=True)
+    (OUT / f"{part}.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
 
 
 # -- boats on waves --------------------------------------------------------------------------------
@@ -177,9 +148,19 @@ SIGMA_NOISE = 2e-4  # rad: the cards' tracking noise
 WINDOW_S = 900.0  # the stretch of record handed to the simulator (longer than warm-up + record)
 
 
+#: Priors of the other sea kinds' extra tables (the wind sea keeps the card's hs and tp priors).
+SEA_PRIORS = {"hs_swell": {"dist": "lognormal", "median": 1.0, "sigma": 1.0},
+              "tp_swell": {"dist": "lognormal", "median": 14.0, "sigma": 0.35},
+              "shape": {"dist": "lognormal", "median": 1.5, "sigma": 0.5},
+              "shape_swell": {"dist": "lognormal", "median": 3.0, "sigma": 0.5},
+              "tail": {"dist": "lognormal", "median": 5.0, "sigma": 0.15},
+              "cutoff": {"dist": "lognormal", "median": 6.0, "sigma": 0.6}}
+
+
 def boat_card(boat: dict, sea_spectrum: str | None = None):
     """The shipped sailboat card for the boat's axis, hull priors' medians and ``[simulate]`` set to the boat."""
     from vida_bayes.cards import card_from_dict
+    from vida_bayes.phenomena.seas import SEA_KINDS
 
     name = "sailboat_pitch" if boat["axis"] == "pitch" else "sailboat_roll"
     raw = tomllib.loads((ROOT / "models" / f"{name}.toml").read_text())
@@ -188,7 +169,9 @@ def boat_card(boat: dict, sea_spectrum: str | None = None):
         ph[key]["median"] = float(boat[v])
     raw["simulate"].update(omega0=2 * np.pi * boat["f0"], zeta=boat["zeta"], sigma_noise=SIGMA_NOISE)
     if sea_spectrum is not None:
-        ph["sea_spectrum"] = sea_spectrum
+        ph["spectrum"] = sea_spectrum
+        ph.update({k: v for k, v in SEA_PRIORS.items() if k in SEA_KINDS[sea_spectrum]})
+        raw["sampler"]["n_walkers"] = max(raw["sampler"].get("n_walkers", 32), 2 * (3 + 6 + 2 + len(SEA_KINDS[sea_spectrum])) + 2)
     return card_from_dict(raw)
 
 
@@ -268,14 +251,19 @@ def boat_case(part: str, key: str, boat_name: str, eta_record, seed: int, extra:
     _append(part, out)
 
 
-def cdip(n_cases: int, sea_spectrum=None):
+def cdip(n_cases: int, sea_spectrum=None, reverse: bool = False):
+    """The CDIP cases; ``reverse`` runs them last first, so that a second process can share the list
+    (each case is claimed in ``reports/real_seas/claims/`` before it starts)."""
     rate, sides = cdip_segments()
     part = "cdip" if sea_spectrum is None else f"cdip_{sea_spectrum}"
-    done = _done(part)
-    for j, (boat_name, side, offset) in enumerate(CASES[:n_cases]):
+    order = list(enumerate(CASES[:n_cases]))
+    for j, (boat_name, side, offset) in (order[::-1] if reverse else order):
         key = f"{boat_name}:{side}:{offset}"
-        if key in done:
+        claim = OUT / "claims" / f"{part}_{key.replace(':', '_')}"
+        if key in _done(part) or claim.exists():
             continue
+        claim.parent.mkdir(parents=True, exist_ok=True)
+        claim.write_text(str(os.getpid()))
         z = sides[side]
         a = int(offset * rate)
         b = a + int(WINDOW_S * rate)
@@ -308,8 +296,16 @@ def bimodal(n_sims: int):
 # -- the report ------------------------------------------------------------------------------------
 
 def _load(part):
+    """The part's records, one per key (the last written, should two processes have run the same case)."""
     path = OUT / f"{part}.jsonl"
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()] if path.is_file() else []
+    if not path.is_file():
+        return []
+    recs = {}
+    for line in path.read_text().splitlines():
+        if line.strip():
+            r = json.loads(line)
+            recs[r["key"]] = r
+    return list(recs.values())
 
 
 def _q(r, fmt="{:.3g}"):
@@ -352,8 +348,11 @@ def report():
                          f"{'yes' if r['misfit'] else 'no'} | {lo:.3g}–{hi:.3g} | {r['worst_band_ratio']:.2g} | "
                          f"{'yes' if r['covered'] else 'no'} |")
         lines += ["", f"Command: `nice -n 10 .venv/bin/python benchmarks/real_seas.py two-mode --sims {len(recs)}`", ""]
-    for part, title in (("cdip", "Boats on the real CDIP 067 record, fitted with the shipped sailboat cards (JONSWAP sea)"),
-                        ("bimodal", "Boats on synthetic bimodal (Ochi–Hubble) seas, shipped cards")):
+    parts = [("cdip", "Boats on the real CDIP 067 record, fitted with the shipped sailboat cards (JONSWAP sea)"),
+             ("bimodal", "Boats on synthetic bimodal (Ochi–Hubble) seas, shipped cards")]
+    parts += [(f"cdip_{k}", f"The same CDIP cases fitted with `spectrum = \"{k}\"`") for k in ("ochi_hubble", "jonswap_sum",
+                                                                                            "generalised")]
+    for part, title in parts:
         recs = _load(part)
         if not recs:
             continue
@@ -375,8 +374,9 @@ def report():
                   f"{cov['hs_band_row']}/{len(recs)}. Cases with any of the three missed: {len(missed)}; of those, the "
                   f"misfit warning fired in {caught}. Warning fired in {sum(r['misfit'] for r in recs)} of {len(recs)} cases "
                   "overall.", "",
-                  f"Command: `nice -n 10 .venv/bin/python benchmarks/real_seas.py {part} "
-                  f"{'--cases' if part == 'cdip' else '--sims'} {len(recs)}`", ""]
+                  f"Command: `nice -n 10 .venv/bin/python benchmarks/real_seas.py {part.split('_')[0]} "
+                  f"{'--cases' if part.startswith('cdip') else '--sims'} {len(recs)}"
+                  f"{' --sea-spectrum ' + part[5:] if part.startswith('cdip_') else ''}`", ""]
     (ROOT / "reports" / "real_seas.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
@@ -401,7 +401,7 @@ def main():
         if not (DATA / "cdip067_waves.nc").is_file():
             print(f"no {DATA / 'cdip067_waves.nc'}", file=sys.stderr)
             return 2
-        cdip(opt("--cases", 12), opt("--sea-spectrum", "") or None)
+        cdip(opt("--cases", 12), opt("--sea-spectrum", "") or None, reverse="--reverse" in args)
     elif part == "recheck":
         recheck(args[1])
     elif part == "report":

@@ -160,3 +160,33 @@ def test_summary_json_carries_the_check(quick_fit, tmp_path):
     assert on_disk["criticism"]["p_value"] == summary["criticism"]["p_value"]
     assert set(on_disk["criticism"]["p_values"]) == {"band_max", "band_sq", "cvm"}
     assert not any(w.startswith("model misfit:") for w in on_disk["warnings"])
+
+
+def test_pointwise_whittle_sums_to_the_likelihood():
+    from vida_bayes.fit.likelihood import whittle_loglike
+
+    rng = np.random.default_rng(9)
+    power, lam, _, _ = _arrays(rng)
+    np.testing.assert_allclose(C.pointwise_whittle(power, lam).sum(axis=1), whittle_loglike(power, lam), rtol=1e-12)
+    w = rng.uniform(0.2, 1.0, size=power.shape)
+    np.testing.assert_allclose(C.pointwise_whittle(power, lam, w)[0], -w * (np.log(lam[0]) + power / lam[0]))
+
+
+def test_compare_models_prefers_the_model_with_the_second_mode(quick_card):
+    # one record with a second mode; the generic card's fit against a fit that knows the second mode
+    # is not available in a card, so compare a good fit with a deliberately worse one: the record's own
+    # fit against the same draws with the noise level raised tenfold
+    from types import SimpleNamespace
+
+    from vida_bayes.fit.run import fit_signal
+    from vida_bayes.simulate import red_psd, simulate_oscillator
+
+    sim = simulate_oscillator(5.0, 0.4, red_psd(2000.0, 0.3, 1.6667), 60.0, 30.0, 0.05, rng=11)
+    good = fit_signal(sim.y, 1 / 30.0, quick_card, seed=4)
+    worse_theta = good.flat_theta().copy()
+    worse_theta[:, 2] += np.log(10.0)
+    worse = SimpleNamespace(model=good.model, seed=good.seed, flat_theta=lambda: worse_theta)
+    table = C.compare_models({"fit": good, "noise x10": worse})
+    assert table.index[0] == "fit" and table.loc["noise x10", "elpd_diff"] > 4 * table.loc["noise x10", "dse"]
+    with pytest.raises(ValueError):
+        C.compare_models({"a": good, "b": SimpleNamespace(model=SimpleNamespace(y=sim.y[:-1]))})

@@ -25,7 +25,9 @@ those of replicated periodograms, one per posterior draw ``theta_s``:
   (:data:`BAND_SCALES`: a scan over scales, so that a misfit spread over two
   narrow bands is seen whole in a wider one), standardised by the replicates'
   mean and sd of ``z_b``: a localised misfit; (2) ``band_sq``, the mean square
-  of the deviations over the :data:`N_BANDS` bands: a broad misfit of the shape; (3)
+  of the deviations over the :data:`N_BANDS` bands: a broad misfit of the shape
+  (both over the signal's band, where the oscillator and its force are at least
+  half the expected power: above it the bins are tracking noise); (3)
   ``cvm``, the Cramér–von Mises distance of all ``r_k`` from ``Exp(1)``: the
   wrong distribution.
 * **p-value.** The three are combined by their smallest tail probability
@@ -60,6 +62,10 @@ __all__ = [
     "posterior_predictive_check",
     "criticise_fit",
     "plot_criticism",
+    "signal_bins",
+    "pointwise_whittle",
+    "loo_over_bins",
+    "compare_models",
 ]
 
 #: The posterior predictive p-value below which a fit is flagged as a misfit.
@@ -70,8 +76,11 @@ N_DRAWS = 400
 #: hold (smaller ones merge).
 N_BANDS = 16
 MIN_BAND_BINS = 4
-#: The band counts ``band_max`` scans (each log-spaced over the whole record's bins).
+#: The band counts ``band_max`` scans (each log-spaced over the signal's band).
 BAND_SCALES = (4, 8, 16, 32)
+#: The band statistics look at the bins from the first to the last where the signal (oscillator and force,
+#: posterior median) is at least this share of the expected periodogram (:func:`signal_bins`).
+SIGNAL_SHARE = 0.5
 #: ``SeedSequence([fit seed, CRITICISM_STREAM])`` chooses the draws and the replicates.
 CRITICISM_STREAM = 28
 STATISTICS = ("band_max", "band_sq", "cvm")
@@ -293,7 +302,7 @@ def _tail(reference, values) -> np.ndarray:
 
 
 def posterior_predictive_check(power, lam, replicates, freq, alpha: float = MISFIT_ALPHA,
-                               n_bands: int = N_BANDS, min_bins: int = MIN_BAND_BINS) -> CriticismResult:
+                               n_bands: int = N_BANDS, min_bins: int = MIN_BAND_BINS, band_bins=None) -> CriticismResult:
     """The check on arrays: the data's periodogram, the draws' expectations and replicates.
 
     Parameters
@@ -310,6 +319,9 @@ def posterior_predictive_check(power, lam, replicates, freq, alpha: float = MISF
         Flag a misfit when the combined p-value is below it.
     n_bands, min_bins : int
         See :func:`frequency_bands`.
+    band_bins : (int, int), optional
+        ``[start, stop)`` of the bins the band statistics use (the signal's band, see
+        :func:`signal_bins`); ``None``: all.  ``cvm`` always uses every bin.
 
     Returns
     -------
@@ -324,16 +336,21 @@ def posterior_predictive_check(power, lam, replicates, freq, alpha: float = MISF
     with np.errstate(divide="ignore", invalid="ignore"):
         obs = power[None, :] / lam
         rep = replicates / lam
-    starts, edges = frequency_bands(freq, n_bands, min_bins)
+    a, b = (0, len(power)) if band_bins is None else (int(band_bins[0]), int(band_bins[1]))
+    full_obs, full_rep = obs, rep
+    obs, rep, freq_b = obs[:, a:b], rep[:, a:b], np.asarray(freq, dtype=float)[a:b]
+    starts, edges = frequency_bands(freq_b, n_bands, min_bins)
     zo, zr = band_log_means(obs, starts), band_log_means(rep, starts)
     do, dr = _standardised(zo, zr)
     # the scan: every band of every scale, standardised alike
-    scan = [frequency_bands(freq, nb, min_bins) for nb in sorted(set(BAND_SCALES) | {n_bands})]
+    scan = [frequency_bands(freq_b, nb, min_bins) for nb in sorted(set(BAND_SCALES) | {n_bands})]
     so_raw = np.concatenate([band_log_means(obs, st) for st, _ in scan], axis=1)
     so, sr = _standardised(so_raw, np.concatenate([band_log_means(rep, st) for st, _ in scan], axis=1))
     scan_edges = np.concatenate([np.stack([e[:-1], e[1:]], axis=1) for _, e in scan])
-    t_obs = {"band_max": np.max(np.abs(so), axis=1), "band_sq": np.mean(do**2, axis=1), "cvm": cvm_exponential(obs)}
-    t_rep = {"band_max": np.max(np.abs(sr), axis=1), "band_sq": np.mean(dr**2, axis=1), "cvm": cvm_exponential(rep)}
+    t_obs = {"band_max": np.max(np.abs(so), axis=1), "band_sq": np.mean(do**2, axis=1),
+             "cvm": cvm_exponential(full_obs)}
+    t_rep = {"band_max": np.max(np.abs(sr), axis=1), "band_sq": np.mean(dr**2, axis=1),
+             "cvm": cvm_exponential(full_rep)}
     for t in (t_obs, t_rep):  # a non-finite discrepancy (lambda = 0 somewhere) is as extreme as can be
         for k in t:
             t[k] = np.where(np.isfinite(t[k]), t[k], np.inf)
@@ -348,7 +365,7 @@ def posterior_predictive_check(power, lam, replicates, freq, alpha: float = MISF
                  "replicated_q95": float(np.quantile(t_rep[k], 0.95))} for k in STATISTICS}
     return CriticismResult(
         p_value=p, p_values=p_values, alpha=float(alpha), freq_hz=np.asarray(freq, dtype=float), residuals=residuals,
-        replicate_residuals=rep[0], band_edges_hz=edges, band_ratio=np.exp(np.median(zo, axis=0)),
+        replicate_residuals=full_rep[0], band_edges_hz=edges, band_ratio=np.exp(np.median(zo, axis=0)),
         band_replicate_q05=np.exp(np.quantile(zr, 0.05, axis=0)), band_replicate_q95=np.exp(np.quantile(zr, 0.95, axis=0)),
         n_draws=S, statistics=stats, scan_edges_hz=scan_edges, scan_ratio=np.exp(np.median(so_raw, axis=0)),
         scan_deviation=np.median(so, axis=0),
@@ -367,7 +384,9 @@ def _expected_and_autocovariance(model, theta):
     """``(lambda (S, M), autocovariance (S, N + 1), sigma_noise (S,))`` of the model at the draws."""
     import copy
 
-    lam = np.concatenate([model.expected_power(theta[i : i + _CHUNK])[0] for i in range(0, len(theta), _CHUNK)])
+    parts = [model.expected_power(theta[i : i + _CHUNK]) for i in range(0, len(theta), _CHUNK)]
+    lam = np.concatenate([p[0] for p in parts])
+    force = np.concatenate([p[1] for p in parts])
     exact = model
     if exact.debiased is None:  # a copy, so the fit's own likelihood is left as it was
         exact = copy.copy(model)
@@ -376,7 +395,7 @@ def _expected_and_autocovariance(model, theta):
     for i in range(0, len(theta), _CHUNK):
         p, log_fine, log_nyq = exact._fine_log_psd(theta[i : i + _CHUNK])
         cov.append(exact.debiased.autocovariance(p["omega0"], p["gamma"], log_fine, log_nyq))
-    return lam, np.concatenate(cov), np.exp(theta[:, 2])
+    return lam, force, np.concatenate(cov), np.exp(theta[:, 2])
 
 
 def criticise_fit(result, n_draws: int = N_DRAWS, seed: int | None = None, alpha: float = MISFIT_ALPHA) -> CriticismResult:
@@ -392,11 +411,27 @@ def criticise_fit(result, n_draws: int = N_DRAWS, seed: int | None = None, alpha
     pick = rng.choice(len(flat), size=n_draws, replace=len(flat) < n_draws)
     theta = flat[pick]
     with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
-        lam, autocov, sigma = _expected_and_autocovariance(model, theta)
+        lam, force, autocov, sigma = _expected_and_autocovariance(model, theta)
         x = gaussian_records(circulant_eigenvalues(autocov), model.n, rng)
     x += sigma[:, None] * rng.standard_normal(x.shape)
     reps = tapered_periodograms(x)
-    return posterior_predictive_check(model.power, lam, reps, model.spectrum.freq, alpha)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        share = np.median(force / lam, axis=0)
+    return posterior_predictive_check(model.power, lam, reps, model.spectrum.freq, alpha, band_bins=signal_bins(share))
+
+
+def signal_bins(share, threshold: float = SIGNAL_SHARE, min_bins: int = 4 * MIN_BAND_BINS):
+    """``[start, stop)`` from the first to the last bin where the signal's share of ``lambda`` is at least ``threshold``.
+
+    Above it the bins hold tracking noise only: they test the noise model (which
+    ``cvm`` does over all bins) but dilute the band statistics' search for a
+    misfit of the oscillator and its force.  ``None`` (all bins) when fewer than
+    ``min_bins`` bins would remain.
+    """
+    idx = np.flatnonzero(np.asarray(share) >= threshold)
+    if idx.size == 0 or idx[-1] + 1 - idx[0] < min_bins:
+        return None
+    return int(idx[0]), int(idx[-1]) + 1
 
 
 def plot_criticism(crit: CriticismResult, fig=None):
@@ -433,3 +468,62 @@ def plot_criticism(crit: CriticismResult, fig=None):
     ax2.legend(fontsize=7)
     fig.tight_layout()
     return fig
+
+
+# -- comparing models of the same record -----------------------------------------------------------------
+
+def pointwise_whittle(power, lam, weights=None) -> np.ndarray:
+    """Each bin's (weighted) Whittle log-likelihood term ``-w_k (ln lambda_k + I_k / lambda_k)``, shape (S, M).
+
+    ``weights``: the fit's bin weights (``[likelihood] bin_weights``), ``None`` for 1.
+    """
+    lam = np.atleast_2d(np.asarray(lam, dtype=float))
+    w = 1.0 if weights is None else np.asarray(weights, dtype=float)[None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = -w * (np.log(lam) + np.asarray(power, dtype=float)[None, :] / lam)
+    return np.where(np.isfinite(out), out, -np.inf)
+
+
+def loo_over_bins(result, n_draws: int = N_DRAWS, seed: int | None = None):
+    """PSIS-LOO (ArviZ) over the periodogram's bins of a fit: its expected log predictive density.
+
+    Each bin's Whittle term is one "observation" (weighted as the fit weights
+    it, so a block of correlated bins counts about once).  Two fits of the
+    same record (the same bins) with different models can then be compared by
+    :func:`compare_models`.
+    """
+    import arviz as az
+
+    model = result.model
+    flat = result.flat_theta()
+    rng = np.random.default_rng(np.random.SeedSequence([int(result.seed if seed is None else seed), CRITICISM_STREAM, 1]))
+    theta = flat[rng.choice(len(flat), size=n_draws, replace=len(flat) < n_draws)]
+    with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
+        lam = np.concatenate([model.expected_power(theta[i : i + _CHUNK])[0] for i in range(0, len(theta), _CHUNK)])
+    weights = model.debiased.bin_weights if model.debiased is not None else None
+    ll = pointwise_whittle(model.power, lam, weights)
+    idata = az.from_dict(log_likelihood={"periodogram": ll[None, :, :]})
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # ArviZ's Pareto-k warnings are in the returned table
+        return az.loo(idata, pointwise=True, reff=1.0)  # draws picked from a thinned chain: ~independent
+
+
+def compare_models(results: dict):
+    """ArviZ's comparison table (``az.compare``) of fits of the same record, keyed by model name.
+
+    Returns the table (a pandas DataFrame: ``elpd_loo``, ``elpd_diff``, ``dse``,
+    ``weight``...), best first.  Raises ``ValueError`` if the fits' records differ.
+    """
+    import warnings
+
+    import arviz as az
+
+    ys = [r.model.y for r in results.values()]
+    if any(len(y) != len(ys[0]) or not np.array_equal(y, ys[0]) for y in ys[1:]):
+        raise ValueError("compare_models needs fits of the same record")
+    loos = {name: loo_over_bins(r) for name, r in results.items()}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return az.compare(loos)
