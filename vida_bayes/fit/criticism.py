@@ -46,9 +46,12 @@ The core (:func:`posterior_predictive_check` and its helpers) takes arrays;
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from .likelihood import TAPER_FRACTION, taper
 
 __all__ = [
     "MISFIT_ALPHA",
@@ -279,8 +282,6 @@ def tapered_periodograms(records, fraction: float | None = None) -> np.ndarray:
 
     Row by row equal to :func:`vida_bayes.fit.likelihood.tapered_power` (tested).
     """
-    from .likelihood import TAPER_FRACTION, taper
-
     y = np.atleast_2d(np.asarray(records, dtype=float))
     n = y.shape[1]
     w = taper(n, TAPER_FRACTION if fraction is None else fraction)
@@ -337,20 +338,9 @@ def posterior_predictive_check(power, lam, replicates, freq, alpha: float = MISF
         obs = power[None, :] / lam
         rep = replicates / lam
     a, b = (0, len(power)) if band_bins is None else (int(band_bins[0]), int(band_bins[1]))
-    full_obs, full_rep = obs, rep
-    obs, rep, freq_b = obs[:, a:b], rep[:, a:b], np.asarray(freq, dtype=float)[a:b]
-    starts, edges = frequency_bands(freq_b, n_bands, min_bins)
-    zo, zr = band_log_means(obs, starts), band_log_means(rep, starts)
-    do, dr = _standardised(zo, zr)
-    # the scan: every band of every scale, standardised alike
-    scan = [frequency_bands(freq_b, nb, min_bins) for nb in sorted(set(BAND_SCALES) | {n_bands})]
-    so_raw = np.concatenate([band_log_means(obs, st) for st, _ in scan], axis=1)
-    so, sr = _standardised(so_raw, np.concatenate([band_log_means(rep, st) for st, _ in scan], axis=1))
-    scan_edges = np.concatenate([np.stack([e[:-1], e[1:]], axis=1) for _, e in scan])
-    t_obs = {"band_max": np.max(np.abs(so), axis=1), "band_sq": np.mean(do**2, axis=1),
-             "cvm": cvm_exponential(full_obs)}
-    t_rep = {"band_max": np.max(np.abs(sr), axis=1), "band_sq": np.mean(dr**2, axis=1),
-             "cvm": cvm_exponential(full_rep)}
+    bands = _band_discrepancies(obs[:, a:b], rep[:, a:b], np.asarray(freq, dtype=float)[a:b], n_bands, min_bins)
+    t_obs = {"band_max": bands["max_obs"], "band_sq": bands["sq_obs"], "cvm": cvm_exponential(obs)}
+    t_rep = {"band_max": bands["max_rep"], "band_sq": bands["sq_rep"], "cvm": cvm_exponential(rep)}
     for t in (t_obs, t_rep):  # a non-finite discrepancy (lambda = 0 somewhere) is as extreme as can be
         for k in t:
             t[k] = np.where(np.isfinite(t[k]), t[k], np.inf)
@@ -363,13 +353,33 @@ def posterior_predictive_check(power, lam, replicates, freq, alpha: float = MISF
     stats = {k: {"observed_median": float(np.median(t_obs[k])),
                  "replicated_q05": float(np.quantile(t_rep[k], 0.05)),
                  "replicated_q95": float(np.quantile(t_rep[k], 0.95))} for k in STATISTICS}
+    zo, zr = bands["zo"], bands["zr"]
     return CriticismResult(
         p_value=p, p_values=p_values, alpha=float(alpha), freq_hz=np.asarray(freq, dtype=float), residuals=residuals,
-        replicate_residuals=full_rep[0], band_edges_hz=edges, band_ratio=np.exp(np.median(zo, axis=0)),
+        replicate_residuals=rep[0], band_edges_hz=bands["edges"], band_ratio=np.exp(np.median(zo, axis=0)),
         band_replicate_q05=np.exp(np.quantile(zr, 0.05, axis=0)), band_replicate_q95=np.exp(np.quantile(zr, 0.95, axis=0)),
-        n_draws=S, statistics=stats, scan_edges_hz=scan_edges, scan_ratio=np.exp(np.median(so_raw, axis=0)),
-        scan_deviation=np.median(so, axis=0),
+        n_draws=S, statistics=stats, scan_edges_hz=bands["scan_edges"], scan_ratio=np.exp(np.median(bands["scan_obs"], axis=0)),
+        scan_deviation=np.median(bands["scan_dev"], axis=0),
     )
+
+
+def _band_discrepancies(obs, rep, freq, n_bands, min_bins) -> dict:
+    """``band_max`` (the scan over :data:`BAND_SCALES`) and ``band_sq`` (``n_bands``) of the residuals (S, M) at ``freq``.
+
+    Also the ``n_bands`` bands' log means (``zo``, ``zr``) and edges, and the scan's bands (edges, the data's
+    log means and standardised deviations), for the figure and the warning.
+    """
+    starts, edges = frequency_bands(freq, n_bands, min_bins)
+    zo, zr = band_log_means(obs, starts), band_log_means(rep, starts)
+    do, dr = _standardised(zo, zr)
+    # the scan: every band of every scale, standardised alike
+    scan = [frequency_bands(freq, nb, min_bins) for nb in sorted(set(BAND_SCALES) | {n_bands})]
+    scan_obs = np.concatenate([band_log_means(obs, st) for st, _ in scan], axis=1)
+    so, sr = _standardised(scan_obs, np.concatenate([band_log_means(rep, st) for st, _ in scan], axis=1))
+    return {"max_obs": np.max(np.abs(so), axis=1), "max_rep": np.max(np.abs(sr), axis=1),
+            "sq_obs": np.mean(do**2, axis=1), "sq_rep": np.mean(dr**2, axis=1), "zo": zo, "zr": zr, "edges": edges,
+            "scan_edges": np.concatenate([np.stack([e[:-1], e[1:]], axis=1) for _, e in scan]), "scan_obs": scan_obs,
+            "scan_dev": so}
 
 
 # -- the adapter: a fit's model and draws -----------------------------------------------------------
@@ -381,9 +391,7 @@ _CHUNK = 100
 
 
 def _expected_and_autocovariance(model, theta):
-    """``(lambda (S, M), autocovariance (S, N + 1), sigma_noise (S,))`` of the model at the draws."""
-    import copy
-
+    """``(lambda (S, M), force part (S, M), autocovariance (S, N + 1), sigma_noise (S,))`` of the model at the draws."""
     parts = [model.expected_power(theta[i : i + _CHUNK]) for i in range(0, len(theta), _CHUNK)]
     lam = np.concatenate([p[0] for p in parts])
     force = np.concatenate([p[1] for p in parts])

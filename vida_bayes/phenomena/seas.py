@@ -33,6 +33,9 @@ import numpy as np
 from scipy.integrate import trapezoid
 from scipy.special import gammaln
 
+from .._errors import VidaInputError
+from ..priors import parse_prior
+
 __all__ = [
     "generalised_pm",
     "log_generalised_pm",
@@ -320,9 +323,6 @@ def sea_model_from_table(kind: str, table: dict, where: str = "phenomenon"):
     kind, a missing prior or a prior that is not on the log scale; for ``generalised`` the
     tail exponent must lie above 1 (its prior's support, or 99.9 % of it, too).
     """
-    from .._errors import VidaInputError
-    from ..priors import parse_prior
-
     if kind not in SEA_KINDS:
         raise VidaInputError(f"{where}.spectrum: one of {', '.join(['free', *SEA_KINDS])}; got {kind!r}")
     priors = []

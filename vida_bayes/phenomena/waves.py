@@ -39,6 +39,7 @@ import numpy as np
 
 from .._errors import VidaInputError
 from .base import Phenomenon
+from .seas import sea_model_from_table
 
 G = 9.81
 #: Fraction of the hull transfer's maximum above which a wave frequency counts as seen by the hull.
@@ -302,8 +303,6 @@ class WavePhenomenon(Phenomenon):
         self.spectrum_priors = []
         if self.spectrum not in ("free", "jonswap"):
             # the sea kinds for real seas (issue 28): phenomena/seas.py parses and evaluates them
-            from .seas import sea_model_from_table
-
             self.sea, self.spectrum_priors = sea_model_from_table(self.spectrum, self.table)
             names += list(self.sea.names)
         elif self.spectrum == "jonswap":
