@@ -74,8 +74,9 @@ def _criticism_record(crit) -> dict:
 
 def _save_fit(part, key, fit, **meta):
     FITS.mkdir(parents=True, exist_ok=True)
+    weights = fit.bin_weights if fit.bin_weights is not None else np.zeros(0)
     np.savez(FITS / f"{part}_{key.replace(':', '_')}.npz", y=fit.model.y, dt=fit.model.dt, theta=fit.flat_theta(),
-             seed=fit.seed, likelihood=fit.model.likelihood_kind, meta=json.dumps(meta))
+             seed=fit.seed, likelihood=fit.model.likelihood_kind, bin_weights=weights, meta=json.dumps(meta))
 
 
 def _fit_and_criticise(y, fps, card, fit_seed, rest=None, part=None, key=None):
@@ -88,20 +89,62 @@ def _fit_and_criticise(y, fps, card, fit_seed, rest=None, part=None, key=None):
     return fit, criticise_fit(fit)
 
 
+def _rebuild(path):
+    """A stand-in for a saved fit's ``FitResult`` (its model, seed and draws): what the check and LOO read."""
+    import copy
+    from types import SimpleNamespace
+
+    from vida_bayes.cards import load_card
+    from vida_bayes.fit.model import OscillatorModel
+    from vida_bayes.fit.run import RestSpec
+    from vida_bayes.simulate._card import calibration_rest
+
+    z = np.load(path)
+    meta = json.loads(str(z["meta"]))
+    card = boat_card(BOATS[meta["boat"]], meta.get("sea_spectrum")) if "boat" in meta else load_card(meta["card"])
+    y, dt = z["y"], float(z["dt"])
+    rest = RestSpec.from_card(card) if "boat" in meta else calibration_rest(card)
+    ph = copy.copy(card.phenomenon).bind(y, dt, rest, {}) if card.phenomenon is not None else None
+    model = OscillatorModel(y, dt, card, phenomenon=ph)
+    if "debiased" in str(z["likelihood"]):
+        model.use_debiased()
+    theta = z["theta"]
+    if "weighted" in str(z["likelihood"]):
+        if "bin_weights" in z.files and z["bin_weights"].size:
+            model.debiased.set_bin_weights(z["bin_weights"])
+        else:  # saved before the weights were: from the bins' correlation at the draws' median (the fit's: at its mode)
+            model.use_bin_weights(np.median(theta, axis=0))
+    return SimpleNamespace(model=model, seed=int(z["seed"]), flat_theta=lambda: theta)
+
+
+def compare(sea_spectrum: str = "ochi_hubble"):
+    """PSIS-LOO over bins of the JONSWAP fit against the ``sea_spectrum`` fit of the same CDIP records."""
+    from vida_bayes.fit.criticism import compare_models
+
+    part = f"cdip_{sea_spectrum}"
+    other = {r["key"]: r for r in _load(part)}
+    out = []
+    for r in _load("cdip"):
+        a, b = (FITS / f"{p}_{r['key'].replace(':', '_')}.npz" for p in ("cdip", part))
+        if r["key"] not in other or not (a.is_file() and b.is_file()):
+            continue
+        table = compare_models({"jonswap": _rebuild(a), sea_spectrum: _rebuild(b)})
+        row = {"key": r["key"], "best": str(table.index[0]),
+               "elpd": {k: float(table.loc[k, "elpd_loo"]) for k in table.index},
+               "elpd_diff": float(table["elpd_diff"].iloc[1]), "dse": float(table["dse"].iloc[1]),
+               "warning_pareto_k": bool(table["warning"].any())}
+        out.append(row)
+        print(row, flush=True)
+    (OUT / f"compare_{sea_spectrum}.json").write_text(json.dumps(out, indent=1))
+
+
 def recheck(part: str):
     """The check again on the saved records and draws (after a change to it), without refitting.
 
     Rewrites the check's fields of ``reports/real_seas/<part>.jsonl`` (the old ones kept under
     ``"criticism_before_recheck"``) for every record whose draws are saved.
     """
-    import copy
-    from types import SimpleNamespace
-
-    from vida_bayes.cards import load_card
     from vida_bayes.fit.criticism import criticise_fit
-    from vida_bayes.fit.model import OscillatorModel
-    from vida_bayes.fit.run import RestSpec
-    from vida_bayes.simulate._card import calibration_rest
 
     recs = _load(part)
     for r in recs:
@@ -109,17 +152,7 @@ def recheck(part: str):
         if not path.is_file():
             print(f"{part} {r['key']}: no saved draws, left as it was", file=sys.stderr)
             continue
-        z = np.load(path)
-        meta = json.loads(str(z["meta"]))
-        card = boat_card(BOATS[meta["boat"]], meta.get("sea_spectrum")) if "boat" in meta else load_card(meta["card"])
-        y, dt = z["y"], float(z["dt"])
-        rest = RestSpec.from_card(card) if "boat" in meta else calibration_rest(card)
-        ph = copy.copy(card.phenomenon).bind(y, dt, rest, {}) if card.phenomenon is not None else None
-        model = OscillatorModel(y, dt, card, phenomenon=ph)
-        if "debiased" in str(z["likelihood"]):
-            model.use_debiased()
-        theta = z["theta"]
-        crit = criticise_fit(SimpleNamespace(model=model, seed=int(z["seed"]), flat_theta=lambda theta=theta: theta))
+        crit = criticise_fit(_rebuild(path))
         new = _criticism_record(crit)
         r.setdefault("criticism_before_recheck", {k: r.get(k) for k in new})
         r.update(new)
@@ -402,6 +435,8 @@ def main():
             print(f"no {DATA / 'cdip067_waves.nc'}", file=sys.stderr)
             return 2
         cdip(opt("--cases", 12), opt("--sea-spectrum", "") or None, reverse="--reverse" in args)
+    elif part == "compare":
+        compare(args[1] if len(args) > 1 else "ochi_hubble")
     elif part == "recheck":
         recheck(args[1])
     elif part == "report":
