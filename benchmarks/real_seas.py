@@ -352,6 +352,9 @@ def report():
              "`reports/real_seas/*.jsonl`. The check: `vida_bayes/fit/criticism.py` (a posterior predictive check of "
              "the tapered periodogram's residuals I/λ, 400 draws, each with a replicated periodogram simulated as a "
              "Gaussian record of the model's autocovariance and tapered like the data; flagged when p < 0.01).", ""]
+    notes = OUT / "notes.md"
+    if notes.is_file():
+        lines += [notes.read_text().strip(), ""]
     for card in ("generic_oscillator", "sailboat_pitch", "sailboat_roll"):
         recs = _load(f"false_alarm_{card}")
         if not recs:
@@ -410,6 +413,21 @@ def report():
                   f"Command: `nice -n 10 .venv/bin/python benchmarks/real_seas.py {part.split('_')[0]} "
                   f"{'--cases' if part.startswith('cdip') else '--sims'} {len(recs)}"
                   f"{' --sea-spectrum ' + part[5:] if part.startswith('cdip_') else ''}`", ""]
+    for path in sorted(OUT.glob("compare_*.json")):
+        rows = json.loads(path.read_text())
+        if not rows:
+            continue
+        kind = path.stem[len("compare_"):]
+        lines += [f"## Model comparison on the same CDIP records: JONSWAP against `{kind}` ({len(rows)} records)", "",
+                  "PSIS-LOO over the periodogram's bins (each bin's weighted Whittle term one observation; ArviZ "
+                  "`az.compare`), `vida_bayes.fit.criticism.compare_models`. elpd_diff: how much worse the second "
+                  "model predicts the bins (in nats), dse its standard error.", "",
+                  "| case | better | elpd (jonswap) | elpd (" + kind + ") | elpd_diff | dse | Pareto k warning |",
+                  "|---|---|---|---|---|---|---|"]
+        for r in rows:
+            lines.append(f"| {r['key']} | {r['best']} | {r['elpd']['jonswap']:.1f} | {r['elpd'][kind]:.1f} | "
+                         f"{r['elpd_diff']:.1f} | {r['dse']:.1f} | {'yes' if r['warning_pareto_k'] else 'no'} |")
+        lines += ["", f"Command: `nice -n 10 .venv/bin/python benchmarks/real_seas.py compare {kind}` (from the saved fits)", ""]
     (ROOT / "reports" / "real_seas.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
