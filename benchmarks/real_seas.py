@@ -162,6 +162,47 @@ def recheck(part: str):
     (OUT / f"{part}.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
 
 
+def false_alarm(card_name: str, n_sims: int, seed: int, part: str | None = None, second_mode: bool = False):
+    """The card's calibration design (optionally with a second mode added to the record)."""
+    from vida_bayes.calibration._sim import simulation_seeds
+    from vida_bayes.cards import load_card
+    from vida_bayes.simulate import simulate_oscillator, white_psd
+    from vida_bayes.simulate._card import calibration_rest, truth_from_prior
+
+    part = part or f"false_alarm_{card_name}"
+    card = load_card(card_name)
+    duration, fps = DURATION[card_name]
+    done = _done(part)
+    for i in range(n_sims):
+        key = f"{seed}:{i}"
+        if key in done:
+            continue
+        t0 = time.perf_counter()
+        sim_rng, fit_seed, _ = simulation_seeds(seed, i)
+        kwargs, _theta = truth_from_prior(card, duration, fps, sim_rng)
+        sim = simulate_oscillator(duration=duration, fps=fps, rng=sim_rng, **kwargs)
+        y = sim.y
+        extra = {}
+        if second_mode:
+            # a second mode at 1.9-2.6 f0 (below Nyquist), zeta 0.01-0.02, with 20-50 % of the first's variance
+            f2 = min(sim.params["f0"] * sim_rng.uniform(1.9, 2.6), 0.4 * fps)
+            z2 = sim_rng.uniform(0.01, 0.02)
+            w2 = 2 * np.pi * f2
+            m2 = simulate_oscillator(w2, 2 * z2 * w2, white_psd(1.0), duration, fps, 0.0, rng=sim_rng)
+            x1 = sim.x - sim.x.mean()
+            x2 = m2.x - m2.x.mean()
+            share = sim_rng.uniform(0.2, 0.5)
+            y = y + x2 * np.sqrt(share * x1.var() / x2.var())
+            extra = {"second_mode_hz": float(f2), "second_zeta": float(z2), "variance_share": float(share)}
+        fit, crit = _fit_and_criticise(y, fps, card, fit_seed, rest=calibration_rest(card), part=part, key=key)
+        p = fit.physical()
+        rec = {"key": key, "card": card_name, "index": i, "fit_seed": fit_seed, **_criticism_record(crit), **extra,
+               "f0": _interval(p["f0"].ravel(), sim.params["f0"]), "zeta": _interval(p["zeta"].ravel(), sim.params["zeta"]),
+               "fit_warnings": list(fit.warnings), "elapsed_s": time.perf_counter() - t0}
+        rec["covered"] = rec["f0"]["covered"] and rec["zeta"]["covered"]
+        _append(part, rec)
+
+
 # -- boats on waves --------------------------------------------------------------------------------
 
 #: The boats: axis, hull (m) and the truth of the mode; the hull priors' medians are set to the hull.
