@@ -74,7 +74,8 @@ def _criticism_record(crit) -> dict:
 
 def _save_fit(part, key, fit, **meta):
     FITS.mkdir(parents=True, exist_ok=True)
-    weights = fit.bin_weights if fit.bin_weights is not None else np.zeros(0)
+    weights = getattr(fit.model.likelihood, "weights", None)
+    weights = np.zeros(0) if weights is None else weights
     np.savez(FITS / f"{part}_{key.replace(':', '_')}.npz", y=fit.model.y, dt=fit.model.dt, theta=fit.flat_theta(),
              seed=fit.seed, likelihood=fit.model.likelihood_kind, bin_weights=weights, meta=json.dumps(meta))
 
@@ -95,6 +96,7 @@ def _rebuild(path):
     from types import SimpleNamespace
 
     from vida_bayes.cards import load_card
+    from vida_bayes.fit.likelihood import CorrelationWeighted, DebiasedWhittle, TaperedWhittle, correlation_at
     from vida_bayes.fit.model import OscillatorModel
     from vida_bayes.fit.run import RestSpec
     from vida_bayes.simulate._card import calibration_rest
@@ -106,14 +108,12 @@ def _rebuild(path):
     rest = RestSpec.from_card(card) if "boat" in meta else calibration_rest(card)
     ph = copy.copy(card.phenomenon).bind(y, dt, rest, {}) if card.phenomenon is not None else None
     model = OscillatorModel(y, dt, card, phenomenon=ph)
-    if "debiased" in str(z["likelihood"]):
-        model.use_debiased()
     theta = z["theta"]
-    if "weighted" in str(z["likelihood"]):
-        if "bin_weights" in z.files and z["bin_weights"].size:
-            model.debiased.set_bin_weights(z["bin_weights"])
-        else:  # saved before the weights were: from the bins' correlation at the draws' median (the fit's: at its mode)
-            model.use_bin_weights(np.median(theta, axis=0))
+    kind = str(z["likelihood"])
+    likelihood = DebiasedWhittle(model.record) if "debiased" in kind else TaperedWhittle(model.record)
+    if "weighted" in kind:  # the bins' correlation at the draws' median (the fit's: at its mode)
+        likelihood = CorrelationWeighted(likelihood, correlation_at(likelihood, np.median(theta, axis=0), model.log_gain))
+    model = model.with_likelihood(likelihood)
     return SimpleNamespace(model=model, seed=int(z["seed"]), flat_theta=lambda: theta)
 
 

@@ -46,12 +46,11 @@ The core (:func:`posterior_predictive_check` and its helpers) takes arrays;
 """
 from __future__ import annotations
 
-import copy
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .likelihood import TAPER_FRACTION, taper
+from .likelihood import TAPER_FRACTION, debiased_kind, taper
 
 __all__ = [
     "MISFIT_ALPHA",
@@ -384,26 +383,23 @@ def _band_discrepancies(obs, rep, freq, n_bands, min_bins) -> dict:
 
 # -- the adapter: a fit's model and draws -----------------------------------------------------------
 # The only code here that reads the fit's model: its periodogram (``power``, ``spectrum.freq``), its
-# expected periodogram for draws (``expected_power``) and its signal autocovariance (the debiased
-# kernel's ``autocovariance`` of the spectrum on its fine grid).
+# expected periodogram for draws (``expected_power``), its likelihood's bin weights, and the signal's
+# autocovariance (the debiased kind's ``autocovariance_at``, with the model's phenomenon gain).
 
 _CHUNK = 100
 
 
 def _expected_and_autocovariance(model, theta):
-    """``(lambda (S, M), force part (S, M), autocovariance (S, N + 1), sigma_noise (S,))`` of the model at the draws."""
+    """``(lambda (S, M), force part (S, M), autocovariance (S, N + 1), sigma_noise (S,))`` of the model at the draws.
+
+    ``lambda`` is the fit's own likelihood's; the autocovariance the exact one of the debiased kind on the
+    same record (the fit's own, or a new one: the fit's model is left as it was).
+    """
     parts = [model.expected_power(theta[i : i + _CHUNK]) for i in range(0, len(theta), _CHUNK)]
-    lam = np.concatenate([p[0] for p in parts])
-    force = np.concatenate([p[1] for p in parts])
-    exact = model
-    if exact.debiased is None:  # a copy, so the fit's own likelihood is left as it was
-        exact = copy.copy(model)
-        exact.use_debiased()
-    cov = []
-    for i in range(0, len(theta), _CHUNK):
-        p, log_fine, log_nyq = exact._fine_log_psd(theta[i : i + _CHUNK])
-        cov.append(exact.debiased.autocovariance(p["omega0"], p["gamma"], log_fine, log_nyq))
-    return lam, force, np.concatenate(cov), np.exp(theta[:, 2])
+    exact = debiased_kind(model.likelihood)
+    cov = [exact.autocovariance_at(theta[i : i + _CHUNK], model.log_gain) for i in range(0, len(theta), _CHUNK)]
+    return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]), np.concatenate(cov),
+            np.exp(theta[:, 2]))
 
 
 def criticise_fit(result, n_draws: int = N_DRAWS, seed: int | None = None, alpha: float = MISFIT_ALPHA) -> CriticismResult:
@@ -508,7 +504,7 @@ def loo_over_bins(result, n_draws: int = N_DRAWS, seed: int | None = None):
     theta = flat[rng.choice(len(flat), size=n_draws, replace=len(flat) < n_draws)]
     with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
         lam = np.concatenate([model.expected_power(theta[i : i + _CHUNK])[0] for i in range(0, len(theta), _CHUNK)])
-    weights = model.debiased.bin_weights if model.debiased is not None else None
+    weights = getattr(model.likelihood, "weights", None)  # the correlation-weighted kind's
     ll = pointwise_whittle(model.power, lam, weights)
     idata = az.from_dict(log_likelihood={"periodogram": ll[None, :, :]})
     import warnings

@@ -38,6 +38,11 @@ from __future__ import annotations
 import numpy as np
 
 from .._errors import VidaInputError
+from ..fit.force import latent_draws
+from ..fit.spectrum import interpolation_matrix
+from ..integrator import simulate_oscillator, truth_from_card
+from ..oscillator import transfer_function
+from ..priors import parse_prior
 from .base import Phenomenon
 from .seas import sea_model_from_table
 
@@ -306,8 +311,6 @@ class WavePhenomenon(Phenomenon):
             self.sea, self.spectrum_priors = sea_model_from_table(self.spectrum, self.table)
             names += list(self.sea.names)
         elif self.spectrum == "jonswap":
-            from ..priors import parse_prior
-
             for key in ("hs", "tp"):
                 if key not in self.table:
                     raise VidaInputError(f"phenomenon.spectrum = 'jonswap' needs a [phenomenon.{key}] prior")
@@ -400,10 +403,6 @@ class WavePhenomenon(Phenomenon):
         return z
 
     def derive(self, result, idx, theta, force, t, rng):
-        from ..fit.force import latent_draws
-        from ..fit.spectrum import interpolation_matrix
-        from ..oscillator import transfer_function
-
         model = result.model
         tr = self.transfer(model, theta)
 
@@ -471,9 +470,6 @@ class WavePhenomenon(Phenomenon):
         (``4 std`` of the whole record) and ``wave_period_peak``
         (:func:`smooth_peak_period` of the record over the band the true hull sees).
         """
-        from ..simulate import simulate_oscillator
-        from ..simulate._card import truth_from_card
-
         args = truth_from_card(card)
         draw = (lambda key: float(np.exp(self.priors[key].sample(rng)))) if from_prior else self.median
         la, d, h, a = (draw(k) for k in (self.along, "draft", "hull_height", "added_inertia"))

@@ -5,11 +5,19 @@ Hz, the paper-convention DFT ``Y(nu) = (1/N) sum y e^{-j 2 pi nu tau / N}``,
 periodograms ``|Y(nu)|²`` in signal units², one-sided PSDs in
 (signal/s²)²/Hz.  Bands are the 5–95 % (light) and 25–75 % (dark) pointwise
 quantiles over posterior draws, with the median as a line.
+
+ArviZ, matplotlib and OpenCV are imported inside the functions that draw:
+they take seconds to import, and ``vida`` imports this package to build its
+parser.
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
+from ..fit.force import snr_ratio, wiener_terms
+from ..tracks_io import read_table
 from . import _style as S
 
 
@@ -41,7 +49,7 @@ def first_frame_figure(ctx) -> dict | None:
     if not video:
         return None
     try:
-        import cv2
+        import cv2  # OpenCV is slow to import: only where frames are read or drawn
     except ImportError:  # optional at use
         return None
     cap = cv2.VideoCapture(str(video))
@@ -84,8 +92,6 @@ def first_frame_figure(ctx) -> dict | None:
 
 
 def _tracks_table(ctx) -> dict:
-    from ..tracks_io import read_table
-
     try:
         return read_table(ctx.summary["input"]["path"])
     except Exception:  # the figure only decorates; the signal was already read
@@ -93,8 +99,6 @@ def _tracks_table(ctx) -> dict:
 
 
 def _short(path) -> str:
-    from pathlib import Path
-
     return Path(str(path)).name
 
 
@@ -186,7 +190,7 @@ def posterior_figure(ctx) -> dict:
         if name in paper:
             ax.axvline(paper[name], color=S.PAPER, lw=1.6, ls="--")
     axes[-1].axis("off")
-    from matplotlib.lines import Line2D
+    from matplotlib.lines import Line2D  # matplotlib is slow to import: only when a figure is drawn
 
     axes[-1].legend(
         handles=[Line2D([], [], color="C0", lw=2, label="posterior density"),
@@ -221,8 +225,6 @@ def pair_figure(ctx) -> dict:
 
 # -- 4. noise and signal (paper Fig. 5) ---------------------------------------
 def snr_figure(ctx) -> dict:
-    from ..fit.force import snr_ratio, wiener_terms
-
     ps = ctx.paper_spectrum
     paper = ctx.summary["paper"]
     thr = paper.get("snr_threshold", 50.0)

@@ -1,6 +1,9 @@
 """``vida simulate``: argument parser and runner."""
 from __future__ import annotations
 
+from ..cards import load_card
+from ._card import simulate_card, write_simulation
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -20,11 +23,8 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..cards import load_card
-    from ._card import simulate, write_simulation
-
     card = load_card(args.model)
-    rec, _ = simulate(card, args.duration, args.fps, args.seed, from_prior=args.from_prior)
+    rec, _ = simulate_card(card, args.duration, args.fps, args.seed, from_prior=args.from_prior)
     write_simulation(rec, args.out, card, args.seed, command=args._argv)
     p = rec.params
     print(f"simulated {len(rec.t)} samples: f0 = {p['f0']:.4g} Hz, zeta = {p['zeta']:.4g}, sigma_noise = {p['sigma_noise']:.4g}")
