@@ -1,23 +1,220 @@
-"""Small I/O helpers shared by every stage: atomic writes and checksums.
+"""Writing outputs so that a reader never sees a partial or mixed one.
 
-Every file the tool writes goes to a temporary name in the same folder and
-is renamed into place only when complete, so an error never leaves a partial
-output behind.
+* :func:`atomic_path` — one file, written under a temporary name and renamed
+  into place when complete.
+* :func:`staged_output_dir` — a whole output folder, staged complete in a
+  hidden sibling and swapped in as one unit: a reader sees the old folder or
+  the new one, never a mixture, and no file of an earlier run survives.
+* :func:`output_lock` — one writer per output at a time; a second one is
+  refused with one line.  The lock is an ``flock`` on a hidden file beside
+  the output, released by the kernel when its holder dies, so a crashed
+  writer never leaves it stuck.
+* :func:`check_output_folder`, :func:`check_output_file` — the output
+  location checked before any work starts.
+
+Only the standard library is imported at the top: the command line calls the
+checks before loading NumPy.
 """
 from __future__ import annotations
 
 import contextlib
+import ctypes
+import errno
+import fcntl
 import hashlib
 import json
+import math
 import os
 import shutil
+import signal
 import tempfile
+import threading
 from pathlib import Path
 from typing import Iterator
 
-import numpy as np
+from ._errors import VidaInputError
+
+#: Files that mark a folder as one a ``vida`` command wrote (and may therefore replace).
+OUTPUT_MARKERS = ("summary.json", "synth_summary.json", "truth.json", "demo_summary.json", "run.json")
+
+_HELD_SIGNALS = {signal.SIGINT, signal.SIGTERM}
 
 
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Hold SIGINT/SIGTERM for a few system calls that must not be cut in two (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+# -- checks before the work -------------------------------------------------------------------------
+def _check_parent(p: Path, flag: str) -> None:
+    """The nearest existing ancestor of ``p`` must be a writable folder."""
+    anc = p.absolute().parent
+    while not anc.exists() and anc != anc.parent:
+        anc = anc.parent
+    if not anc.is_dir():
+        raise VidaInputError(f"{flag} '{p}': '{anc}' is a file, so nothing can be created below it")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        raise VidaInputError(f"{flag} '{p}': cannot write in '{anc}' (permission denied); choose another location")
+
+
+def check_output_folder(out, flag: str = "--out", inputs=()) -> Path:
+    """Check that ``out`` can be written as an output folder, before any work.
+
+    ``out`` may not exist yet, or be an empty folder, or a folder an earlier
+    ``vida`` command wrote (it holds one of :data:`OUTPUT_MARKERS`): that one
+    is replaced whole.  Any other folder is refused, so that a mistyped
+    ``--out`` never deletes a user's files.
+
+    Parameters
+    ----------
+    inputs : iterable of path
+        Files and folders the command reads: none may be ``out`` or lie
+        inside it (replacing ``out`` would delete them).
+
+    Raises
+    ------
+    VidaInputError
+        Empty path, an existing file, a path below a file, a location that
+        cannot be written, a non-empty folder of someone else's files, or an
+        input inside ``out``.
+    """
+    if out is None or not str(out).strip():
+        raise VidaInputError(f"{flag}: empty path; give the folder to write")
+    p = Path(out)
+    if p.exists() and not p.is_dir():
+        raise VidaInputError(f"{flag} '{p}' is an existing file; give a folder (new, empty or an earlier output)")
+    _check_parent(p, flag)
+    here = p.resolve()
+    for item in inputs:
+        if item is None or not str(item):
+            continue
+        q = Path(item).resolve()
+        if q == here or here in q.parents:
+            raise VidaInputError(f"{flag} '{p}' holds the input '{item}', which replacing the folder would delete; "
+                                 "give another folder")
+    if p.is_dir():
+        try:
+            names = {q.name for q in p.iterdir()}
+        except OSError as exc:
+            raise VidaInputError(f"{flag} '{p}': cannot list the folder ({exc.strerror})") from None
+        if names and not names & set(OUTPUT_MARKERS):
+            raise VidaInputError(
+                f"{flag} '{p}' is a folder of other files (no {' / '.join(OUTPUT_MARKERS[:3])}); an output folder "
+                "is replaced whole, so give a new or empty folder"
+            )
+        if not os.access(p, os.W_OK | os.X_OK):
+            raise VidaInputError(f"{flag} '{p}': cannot write in it (permission denied)")
+    return p
+
+
+def check_output_file(out, flag: str = "--out") -> Path:
+    """Check that the file ``out`` can be written, before any work (no existing folder in the way)."""
+    if out is None or not str(out).strip():
+        raise VidaInputError(f"{flag}: empty path; give the file to write")
+    p = Path(out)
+    if p.is_dir():
+        raise VidaInputError(f"{flag} '{p}' is an existing folder; give a file name, e.g. '{p / 'tracks.csv'}'")
+    _check_parent(p, flag)
+    if p.exists() and not os.access(p, os.W_OK):
+        raise VidaInputError(f"{flag} '{p}': the file is not writable (permission denied)")
+    return p
+
+
+# -- one writer at a time ----------------------------------------------------------------------------
+_held_locks: dict[str, int] = {}
+_held_guard = threading.Lock()
+
+
+def lock_path(out) -> Path:
+    """The hidden lock file beside ``out``."""
+    out = Path(out)
+    return out.absolute().parent / f".{out.name}.lock"
+
+
+@contextlib.contextmanager
+def output_lock(out) -> Iterator[None]:
+    """Hold the exclusive lock on the output ``out`` (re-entrant within a process).
+
+    Raises
+    ------
+    VidaInputError
+        Another process holds it: another ``vida`` command is writing ``out``.
+    """
+    lpath = lock_path(out)
+    key = str(lpath)
+    with _held_guard:
+        if key in _held_locks:
+            _held_locks[key] += 1
+            reentered = True
+        else:
+            reentered = False
+    if reentered:
+        try:
+            yield
+        finally:
+            with _held_guard:
+                _held_locks[key] -= 1
+        return
+    lpath.parent.mkdir(parents=True, exist_ok=True)
+    while True:
+        fd = os.open(lpath, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            try:
+                holder = os.read(fd, 32).decode("ascii", "replace").strip()
+            finally:
+                os.close(fd)
+            who = f" (process {holder})" if holder.isdigit() else ""
+            raise VidaInputError(
+                f"'{out}' is being written by another vida command{who}; wait for it to finish or choose another --out"
+            ) from None
+        # the file may have been unlinked by a holder that finished meanwhile: lock the one on disk
+        try:
+            same = os.path.samestat(os.fstat(fd), os.stat(lpath))
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)
+    os.ftruncate(fd, 0)
+    os.write(fd, str(os.getpid()).encode())
+    with _held_guard:
+        _held_locks[key] = 1
+    try:
+        _remove_stale_stages(Path(out))
+        yield
+    finally:
+        with _held_guard:
+            _held_locks.pop(key, None)
+        with _signals_held():
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(lpath)
+            os.close(fd)
+
+
+def _remove_stale_stages(out: Path) -> None:
+    """Delete staging folders a killed writer of ``out`` left (only called with the lock held)."""
+    parent = out.absolute().parent
+    if not parent.is_dir():
+        return
+    for q in parent.glob(f".{out.name}.*.part"):
+        if q.is_dir():
+            shutil.rmtree(q, ignore_errors=True)
+        else:
+            with contextlib.suppress(OSError):
+                q.unlink()
+
+
+# -- files and folders as units ----------------------------------------------------------------------
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path next to ``path``; rename it to ``path`` on success.
@@ -36,8 +233,105 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         yield tmp_path
         os.replace(tmp_path, path)
     finally:
-        if tmp_path.exists():
-            tmp_path.unlink()
+        with _signals_held():
+            if tmp_path.exists():
+                tmp_path.unlink()
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths atomically (Linux ``renameat2(RENAME_EXCHANGE)``); ``False`` where unsupported."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        renameat2 = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    rc = renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange)
+    if rc == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.EINVAL, errno.ENOSYS, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EXDEV):
+        return False
+    raise OSError(err, os.strerror(err), str(b))
+
+
+def _swap_in(stage: Path, out: Path) -> None:
+    """Put the complete folder ``stage`` at ``out``; the previous ``out`` ends up at ``stage``."""
+    if not out.exists():
+        os.rename(stage, out)
+        return
+    if _exchange(stage, out):
+        return
+    # no atomic exchange here: two renames, during which ``out`` is briefly absent (never mixed)
+    old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
+    os.rmdir(old)
+    os.rename(out, old)
+    try:
+        os.rename(stage, out)
+    except OSError:
+        os.rename(old, out)
+        raise
+    os.rename(old, stage)
+
+
+@contextlib.contextmanager
+def staged_output_dir(out: str | os.PathLike) -> Iterator[Path]:
+    """Stage a whole output folder and swap it in at ``out`` as one unit.
+
+    The block writes into a hidden sibling folder (``.OUT.*.part``).  When it
+    finishes, that folder replaces ``out`` whole (an atomic exchange on
+    Linux), so nothing of an earlier output survives and a reader sees the
+    old or the new folder.  If the block raises (a bad input, Ctrl-C,
+    SIGTERM), the staging folder is deleted and ``out`` is left as it was.
+    The output's lock (:func:`output_lock`) is held throughout.
+
+    Raises
+    ------
+    VidaInputError
+        ``out`` cannot be an output folder (:func:`check_output_folder`) or
+        another command is writing it.
+    """
+    out = Path(out)
+    check_output_folder(out)
+    with output_lock(out):
+        out.absolute().parent.mkdir(parents=True, exist_ok=True)
+        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.absolute().parent))
+        try:
+            os.chmod(stage, 0o755)
+            yield stage
+            with _signals_held():
+                _swap_in(stage, out.absolute())
+        finally:
+            with _signals_held():
+                shutil.rmtree(stage, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def staged_output_files(*paths) -> Iterator[list[Path]]:
+    """Temporary paths for several output files, renamed into place together when the block ends.
+
+    Used where one output is a set of sibling files (a tracks CSV and its
+    sidecar): each is complete before any is renamed, and the renames run
+    with the signals held, so an interrupt leaves the old set or the new one.
+    """
+    targets = [Path(p) for p in paths]
+    tmps = []
+    try:
+        for p in targets:
+            p.parent.mkdir(parents=True, exist_ok=True)
+            fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=f".part{p.suffix}", dir=p.parent)
+            os.close(fd)
+            os.chmod(tmp, 0o644)
+            tmps.append(Path(tmp))
+        yield tmps
+        with _signals_held():
+            for tmp, p in zip(tmps, targets):
+                os.replace(tmp, p)
+    finally:
+        with _signals_held():
+            for tmp in tmps:
+                with contextlib.suppress(FileNotFoundError):
+                    tmp.unlink()
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:
@@ -47,9 +341,7 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
 
 
 def _json_default(obj):
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
+    if hasattr(obj, "tolist"):  # NumPy scalars and arrays
         return obj.tolist()
     if isinstance(obj, Path):
         return str(obj)
@@ -58,7 +350,7 @@ def _json_default(obj):
 
 def _finite_or_none(obj):
     """Replace NaN/inf by None so that the JSON stays standard."""
-    if isinstance(obj, float) and not np.isfinite(obj):
+    if isinstance(obj, float) and not math.isfinite(obj):
         return None
     if isinstance(obj, dict):
         return {k: _finite_or_none(v) for k, v in obj.items()}
@@ -80,28 +372,3 @@ def sha256_file(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
         for block in iter(lambda: fh.read(chunk), b""):
             h.update(block)
     return h.hexdigest()
-
-
-@contextlib.contextmanager
-def staged_output_dir(out: str | os.PathLike) -> Iterator[Path]:
-    """Stage a whole output folder, moving its files into ``out`` on success.
-
-    Files are written into a hidden sibling folder; if the block raises,
-    the staging folder is deleted and ``out`` is left as it was.
-    """
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
-    os.chmod(stage, 0o755)
-    try:
-        yield stage
-        out.mkdir(parents=True, exist_ok=True)
-        for item in stage.iterdir():
-            target = out / item.name
-            if target.is_dir() and not item.is_dir():
-                shutil.rmtree(target)
-            elif target.is_dir():
-                shutil.rmtree(target)
-            os.replace(item, target)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)

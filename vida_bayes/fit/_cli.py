@@ -1,17 +1,43 @@
-"""``vida fit``: the argument parser and its runner."""
+"""``vida fit``: the argument parser and its runner.
+
+Arguments, the tracks path and the output folder are checked before NumPy
+and the sampler are imported.
+"""
 from __future__ import annotations
 
+import math
 import sys
+from pathlib import Path
 
+from .. import _args as A
 from .._errors import VidaInputError
 
 
-def _pair(text: str, flag: str):
+def _numbers(text: str, flag: str, counts=(2,), what: str = "A,B") -> tuple:
+    """``text`` split at commas into finite numbers (as many as one of ``counts``)."""
     try:
-        a, b = (float(v) for v in text.split(","))
+        values = tuple(float(v) for v in text.split(","))
     except ValueError:
-        raise VidaInputError(f"{flag}: expected two numbers A,B, got {text!r}") from None
-    return a, b
+        values = ()
+    if len(values) not in counts:
+        raise VidaInputError(f"{flag}: expected {what} (numbers), got {text!r}")
+    if not all(math.isfinite(v) for v in values):
+        raise VidaInputError(f"{flag}: expected finite numbers {what}, got {text!r}")
+    return values
+
+
+def _pair(text: str, flag: str):
+    """``A,B``: two finite numbers."""
+    return _numbers(text, flag)
+
+
+def check_tracks_path(path: str) -> None:
+    """The tracks file exists and is a file (before anything is imported to read it)."""
+    p = Path(path)
+    if p.is_dir():
+        raise VidaInputError(f"tracks file '{p}' is a folder; give the CSV written by 'vida track' or 'vida simulate'")
+    if not p.exists():
+        raise VidaInputError(f"tracks file '{p}' not found; give the CSV written by 'vida track' or 'vida simulate'")
 
 
 def register(sub) -> None:
@@ -23,14 +49,14 @@ def register(sub) -> None:
         "draws of the force u(t). Writes posterior.nc, summary.json, force_draws.nc and the paper's "
         "spectrum/force tables under --out.",
     )
-    p.add_argument("tracks", help="tracks CSV (columns t, x0, y0, ok0, ...; see the README)")
-    p.add_argument("--out", required=True, help="fit folder to write")
-    p.add_argument("--signal", help="column to fit (default: angle if present, else x0)")
-    p.add_argument("--model", default="generic_oscillator", help="model card: a name in models/ or a TOML path")
+    p.add_argument("tracks", type=A.path, help="tracks CSV (columns t, x0, y0, ok0, ...; see the README)")
+    p.add_argument("--out", type=A.path, required=True, help="fit folder to write (replaced whole if it holds an earlier output)")
+    p.add_argument("--signal", type=A.name, help="column to fit (default: angle if present, else x0)")
+    p.add_argument("--model", type=A.path, default="generic_oscillator", help="model card: a name in models/ or a TOML path")
     p.add_argument("--method", default="bayes", choices=["bayes", "paper"], help="estimator (default: bayes)")
-    p.add_argument("--fps", type=float, help="override the time stamps with this frame rate (1/s)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0): same seed, same result")
-    p.add_argument("--force-draws", type=int, default=200, help="posterior draws of u(t) to write (default 200)")
+    p.add_argument("--fps", type=A.positive_float, help="override the time stamps with this frame rate (1/s)")
+    p.add_argument("--seed", type=A.seed, default=0, help="random seed (default 0): same seed, same result")
+    p.add_argument("--force-draws", type=A.nonnegative_int, default=200, help="posterior draws of u(t) to write (default 200)")
     p.add_argument("--rest", help="rest position X or X,SD in signal units (default: the card's rule)")
     p.add_argument("--reference-wind", help="MEAN,SD in m/s: a measured mean wind speed (wind cards) that narrows kappa")
     p.add_argument("--f0-range", help="LOW,HIGH in Hz: replace the card's prior on f0 by log-uniform over it")
@@ -39,31 +65,40 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ..cards import load_card
-    from .api import fit
+    from .._io import check_output_folder, output_lock
 
-    card = load_card(args.model)  # card errors before any work
-    if args.method != "paper":
-        from .._interrupts import preload
-
-        preload()  # Ctrl-C then never lands inside an import the sampler would make
+    check_tracks_path(args.tracks)
+    check_output_folder(args.out)
     f0_range = _pair(args.f0_range, "--f0-range") if args.f0_range else None
+    if f0_range is not None and not 0 < f0_range[0] < f0_range[1]:
+        raise VidaInputError(f"--f0-range: need 0 < LOW < HIGH (Hz), got {args.f0_range!r}")
     reference = _pair(args.reference_wind, "--reference-wind") if args.reference_wind else None
-    result, summary = fit(
-        args.tracks,
-        out=args.out,
-        card=card,
-        signal=args.signal,
-        method=args.method,
-        fps=args.fps,
-        seed=args.seed,
-        force_draws=args.force_draws if args.method == "bayes" else 0,
-        rest=args.rest,
-        f0_range=f0_range,
-        progress=not args.no_progress and sys.stderr.isatty(),
-        command=args._argv,
-        reference_wind=reference,
-    )
+    if args.rest is not None:
+        _numbers(args.rest, "--rest", counts=(1, 2), what="X or X,SD")
+    with output_lock(args.out):  # a second 'vida fit' on this --out is refused now, not after its fit
+        from ..cards import load_card
+        from .api import fit
+
+        card = load_card(args.model)  # card errors before any work
+        if args.method != "paper":
+            from .._interrupts import preload
+
+            preload()  # Ctrl-C then never lands inside an import the sampler would make
+        result, summary = fit(
+            args.tracks,
+            out=args.out,
+            card=card,
+            signal=args.signal,
+            method=args.method,
+            fps=args.fps,
+            seed=args.seed,
+            force_draws=args.force_draws if args.method == "bayes" else 0,
+            rest=args.rest,
+            f0_range=f0_range,
+            progress=not args.no_progress and sys.stderr.isatty(),
+            command=args._argv,
+            reference_wind=reference,
+        )
     print(format_summary(summary))
     print(f"wrote {args.out}/summary.json")
     return 0

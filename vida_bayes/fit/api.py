@@ -1,13 +1,14 @@
 """``vida fit`` as a function: read a tracks file, fit, write the fit folder."""
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from pathlib import Path
 
 import numpy as np
 
 from .._errors import VidaInputError
-from .._io import atomic_path, sha256_file, staged_output_dir, write_json_atomic, write_text_atomic
+from .._io import atomic_path, check_output_folder, output_lock, sha256_file, staged_output_dir, write_json_atomic, write_text_atomic
 from ..cards import Card, load_card
 from ..priors import Prior
 from ..tracks_io import read_signal
@@ -33,6 +34,8 @@ def parse_rest(text: str | None) -> RestSpec | None:
         parts = [float(p) for p in text.split(",")]
     except ValueError:
         raise VidaInputError(f"--rest: expected X or X,SD (numbers), got {text!r}") from None
+    if not all(np.isfinite(parts)):
+        raise VidaInputError(f"--rest: expected finite numbers X or X,SD, got {text!r}")
     if len(parts) == 1:
         return RestSpec(kind="fixed", value=parts[0])
     if len(parts) == 2 and parts[1] > 0:
@@ -42,7 +45,12 @@ def parse_rest(text: str | None) -> RestSpec | None:
 
 def write_fit_folder(result: FitResult, out, signal=None, n_force_draws: int = 200, command=None, seed=0,
                      fps_override=None) -> dict:
-    """Write every file of a fit folder (atomically, as a whole) and return ``summary``."""
+    """Write every file of a fit folder and return ``summary``.
+
+    The folder is staged complete and swapped in whole
+    (:func:`vida_bayes._io.staged_output_dir`): no file of an earlier fit in
+    ``out`` survives, and a reader never sees a mixture of two fits.
+    """
     model, paper = result.model, result.paper
     t = signal.t if signal is not None else np.arange(model.n) * model.dt
     summary = {
@@ -222,6 +230,15 @@ def fit(
     (FitResult, dict)
         The result and the summary (``None`` when ``out`` is not given).
     """
+    if out is not None:
+        check_output_folder(out)  # before the work: an unusable --out is found now, not after the fit
+    with output_lock(out) if out is not None else contextlib.nullcontext():
+        return _fit_locked(tracks, out, card, signal, method, fps, seed, force_draws, rest, f0_range, progress,
+                           command, reference_wind)
+
+
+def _fit_locked(tracks, out, card, signal, method, fps, seed, force_draws, rest, f0_range, progress, command,
+                reference_wind):
     card_obj = card if isinstance(card, Card) else load_card(card)
     if f0_range is not None:
         card_obj = _with_f0_range(card_obj, f0_range)

@@ -36,14 +36,60 @@ class FitFolder:
     theta: np.ndarray | None
 
     def force_draws(self):
-        """The ``force_draws.nc`` dataset (xarray), or ``None``."""
-        f = self.path / "force_draws.nc"
-        if not f.is_file():
-            return None
-        import xarray as xr
+        """The ``force_draws.nc`` dataset (xarray), or ``None`` when the fit wrote none (``--force-draws 0``).
 
-        with xr.open_dataset(f, engine="h5netcdf") as ds:
+        Raises
+        ------
+        VidaInputError
+            ``summary.json`` lists force draws but the file is missing, unreadable or lacks ``u(draw, time)``.
+        """
+        f = self.path / "force_draws.nc"
+        listed = bool(self.summary.get("force_draws"))
+        if not f.is_file():
+            if listed:
+                raise VidaInputError(f"'{f}' is missing but summary.json lists force draws; rerun 'vida fit'")
+            return None
+        if not listed:  # a file the summary does not list belongs to no fit of this folder
+            return None
+        ds = open_netcdf(f)
+        for name in ("u", "t", "omega0"):
+            if name not in ds.variables:
+                raise VidaInputError(f"'{f}' has no variable '{name}'; rerun 'vida fit'")
+        if ds["u"].dims != ("draw", "time") or ds.sizes.get("draw", 0) < 1:
+            raise VidaInputError(f"'{f}': 'u' must be (draw, time) with at least one draw; rerun 'vida fit'")
+        return ds
+
+
+def open_netcdf(path):
+    """A NetCDF file of a fit folder, loaded (xarray); one-line error when it cannot be read.
+
+    Raises
+    ------
+    VidaInputError
+        The file is truncated, corrupt or not NetCDF.
+    """
+    import xarray as xr
+
+    try:
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
             return ds.load()
+    except Exception as exc:  # corrupt, truncated or not NetCDF: h5py, h5netcdf and xarray raise many types
+        raise VidaInputError(f"'{path}' cannot be read as NetCDF ({_reason(exc)}); rerun 'vida fit'") from None
+
+
+def _reason(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return f"{exc.__class__.__name__}: {text[:120]}" if text else exc.__class__.__name__
+
+
+#: Keys of ``summary.json`` every reader relies on, with the type each must have.
+REQUIRED_SUMMARY = {
+    "method": str,
+    "model": dict,
+    "input": dict,
+    "paper": dict,
+    "parameters": dict,
+}
 
 
 def read_summary(fit_dir) -> dict:
@@ -63,14 +109,23 @@ def read_summary(fit_dir) -> dict:
     try:
         summary = json.loads(sfile.read_text(encoding="utf-8"))
     except json.JSONDecodeError as exc:
-        raise VidaInputError(f"'{sfile}' is not valid JSON ({exc.msg}); rerun 'vida fit'") from None
-    if summary.get("tool") != "vida_bayes":
+        raise VidaInputError(f"'{sfile}' is not valid JSON ({exc.msg} at line {exc.lineno}); rerun 'vida fit'") from None
+    except (UnicodeDecodeError, OSError) as exc:
+        raise VidaInputError(f"'{sfile}' cannot be read as UTF-8 text ({exc.__class__.__name__}); rerun 'vida fit'") from None
+    if not isinstance(summary, dict) or summary.get("tool") != "vida_bayes":
         raise VidaInputError(f"'{sfile}' was not written by vida_bayes; give the --out folder of 'vida fit'")
     version = summary.get("format_version")
     if not isinstance(version, int) or version > FORMAT_VERSION:
         raise VidaInputError(
             f"'{path}' has fit format version {version!r}, newer than this vida_bayes understands ({FORMAT_VERSION}); upgrade vida_bayes"
         )
+    for key, kind in REQUIRED_SUMMARY.items():
+        if not isinstance(summary.get(key), kind):
+            raise VidaInputError(f"'{sfile}' lacks '{key}' (or it is not a {kind.__name__}); rerun 'vida fit'")
+    if summary["method"] not in ("bayes", "paper"):
+        raise VidaInputError(f"'{sfile}': unknown fit method {summary['method']!r}; rerun 'vida fit'")
+    if not isinstance(summary["model"].get("card"), str):
+        raise VidaInputError(f"'{sfile}' lacks 'model.card'; rerun 'vida fit'")
     return summary
 
 
@@ -94,31 +149,42 @@ def load_fit(fit_dir) -> FitFolder:
 
         try:
             idata = az.from_netcdf(str(pfile))
-        except Exception as exc:  # corrupt or not NetCDF
-            raise VidaInputError(f"'{pfile}' cannot be read as ArviZ InferenceData ({exc.__class__.__name__})") from None
-        attrs = dict(getattr(idata, "attrs", {}) or {})
-        if "vida_bayes_format_version" not in attrs:
-            raise VidaInputError(f"'{pfile}' was not written by vida_bayes (no format version attribute)")
-        if int(attrs["vida_bayes_format_version"]) > FORMAT_VERSION:
-            raise VidaInputError(f"'{pfile}' has a newer format version than this vida_bayes understands; upgrade")
-        from ..cards import load_card
-        from .model import OscillatorModel
-
-        card_ref = summary["model"].get("path") or summary["model"]["card"]
+        except Exception as exc:  # corrupt, truncated or not NetCDF
+            raise VidaInputError(f"'{pfile}' cannot be read as ArviZ InferenceData ({_reason(exc)}); rerun 'vida fit'") from None
         try:
-            card = load_card(card_ref)
+            model, theta = _model_and_draws(idata, summary, pfile)
         except VidaInputError:
-            card = load_card(summary["model"]["card"])
-        y = np.asarray(idata.observed_data["y"].values, dtype=float)
-        model = OscillatorModel(y, float(attrs["dt"]), card)
-        post = idata.posterior
-        theta = np.concatenate(
-            [
-                np.log(post["omega0"].values).reshape(-1, 1),
-                np.log(post["gamma"].values).reshape(-1, 1),
-                np.log(post["sigma_noise"].values).reshape(-1, 1),
-                post["log_force_psd"].values.reshape(-1, model.n_knots),
-            ],
-            axis=1,
-        )
+            raise
+        except (KeyError, AttributeError, TypeError, ValueError) as exc:  # a group or variable missing or misshapen
+            raise VidaInputError(f"'{pfile}' is not a complete vida_bayes posterior ({_reason(exc)}); rerun 'vida fit'") from None
     return FitFolder(path=path, summary=summary, idata=idata, model=model, theta=theta)
+
+
+def _model_and_draws(idata, summary: dict, pfile: Path):
+    """The model rebuilt from the card and the observed signal, and the flattened draws (sampled coordinates)."""
+    attrs = dict(getattr(idata, "attrs", {}) or {})
+    if "vida_bayes_format_version" not in attrs:
+        raise VidaInputError(f"'{pfile}' was not written by vida_bayes (no format version attribute)")
+    if int(attrs["vida_bayes_format_version"]) > FORMAT_VERSION:
+        raise VidaInputError(f"'{pfile}' has a newer format version than this vida_bayes understands; upgrade")
+    from ..cards import load_card
+    from .model import OscillatorModel
+
+    card_ref = summary["model"].get("path") or summary["model"]["card"]
+    try:
+        card = load_card(card_ref)
+    except VidaInputError:
+        card = load_card(summary["model"]["card"])
+    y = np.asarray(idata.observed_data["y"].values, dtype=float)
+    model = OscillatorModel(y, float(attrs["dt"]), card)
+    post = idata.posterior
+    theta = np.concatenate(
+        [
+            np.log(post["omega0"].values).reshape(-1, 1),
+            np.log(post["gamma"].values).reshape(-1, 1),
+            np.log(post["sigma_noise"].values).reshape(-1, 1),
+            post["log_force_psd"].values.reshape(-1, model.n_knots),
+        ],
+        axis=1,
+    )
+    return model, theta

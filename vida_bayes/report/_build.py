@@ -26,25 +26,29 @@ def make_report(fit_dir, out, command=None) -> Path:
     Raises
     ------
     VidaInputError
-        Not a fit folder, another tool's or a newer format, or the tracks file
-        the fit read is gone.
+        Not a fit folder, another tool's or a newer format, a damaged file in
+        it, the tracks file the fit read is gone, or ``out`` cannot be written
+        (it is, or holds, the fit folder).
     """
     from .. import __version__
-    from .._io import staged_output_dir
+    from .._io import check_output_folder, output_lock, staged_output_dir
     from . import sections as SEC
     from ._context import load_context
 
     out = Path(out)
     fit_dir = Path(fit_dir)
-    if out.resolve() == fit_dir.resolve():
-        raise VidaInputError("--out must not be the fit folder itself; give a new folder for the report")
+    check_output_folder(out, inputs=[fit_dir])
     t0 = time.perf_counter()
-    with staged_output_dir(out) as stage:
+    with output_lock(out), staged_output_dir(out) as stage:
         ctx = load_context(fit_dir, stage / FIG_DIR)
-        with _warnings.catch_warnings():
-            # ArviZ 0.23 calls a matplotlib helper deprecated in 3.11: its notice, not ours
-            _warnings.filterwarnings("ignore", message=".*alias_mapping to normalize_kwargs.*")
-            sections = [s for s in (b(ctx) for b in SEC.BUILDERS) if s is not None]
+        check_output_folder(out, inputs=[ctx.summary["input"].get("path")])
+        try:
+            with _warnings.catch_warnings():
+                # ArviZ 0.23 calls a matplotlib helper deprecated in 3.11: its notice, not ours
+                _warnings.filterwarnings("ignore", message=".*alias_mapping to normalize_kwargs.*")
+                sections = [s for s in (b(ctx) for b in SEC.BUILDERS) if s is not None]
+        except KeyError as exc:  # a section's entry missing from an edited or damaged summary.json
+            raise VidaInputError(f"'{fit_dir / 'summary.json'}' lacks the entry {exc}; rerun 'vida fit'") from None
         warnings = list(ctx.summary.get("warnings") or []) + SEC.diagnostic_problems(ctx) + ctx.warnings
         shutil.copyfile(fit_dir / "summary.json", stage / "summary.json")
         html = _render(ctx, sections, warnings, __version__, command, time.perf_counter() - t0)

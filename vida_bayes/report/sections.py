@@ -168,6 +168,12 @@ def snr_section(ctx) -> Section:
 def force_section(ctx) -> Section:
     from . import _figures as F
 
+    if ctx.bayes and not ctx.summary.get("force_draws"):
+        # a valid fit ('vida fit --force-draws 0'): there is nothing to draw, and the page says why
+        return Section("force", "The force", [
+            "This fit holds no posterior draws of the force u(t): it was run with --force-draws 0.",
+            "Rerun 'vida fit' with --force-draws N (default 200) to see the force with its credible band.",
+        ], [])
     if ctx.bayes:
         n = ctx.summary.get("force_draws", {}).get("n_draws")
         reading = [
