@@ -21,6 +21,11 @@ class OneLineArgumentParser(argparse.ArgumentParser):
 
     def error(self, message: str):  # noqa: D102 (argparse's hook)
         message = " ".join(str(message).split())
+        head, sep, tail = message.partition(": expected one argument")
+        if sep and head.startswith("argument --"):
+            # '--f0-range -1,3': argparse takes a value starting with '-' for an option
+            option = head[len("argument "):].split("/")[0]
+            message = f"{head}: expected one value (a value starting with '-' is written {option}=VALUE){tail}"
         self.exit(2, f"{self.prog}: error: {message}; see '{self.prog} --help'\n")
 
 

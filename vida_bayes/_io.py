@@ -63,6 +63,12 @@ def _check_parent(p: Path, flag: str) -> None:
         raise VidaInputError(f"{flag} '{p}': '{anc}' is a file, so nothing can be created below it")
     if not os.access(anc, os.W_OK | os.X_OK):
         raise VidaInputError(f"{flag} '{p}': cannot write in '{anc}' (permission denied); choose another location")
+    try:  # permissions are not the whole story (read-only mounts, /proc, quotas, root's access() answers)
+        fd, probe = tempfile.mkstemp(prefix=".vida-probe.", dir=anc)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise VidaInputError(f"{flag} '{p}': cannot write in '{anc}' ({exc.strerror}); choose another location") from None
 
 
 def check_output_folder(out, flag: str = "--out", inputs=()) -> Path:
@@ -163,9 +169,12 @@ def output_lock(out) -> Iterator[None]:
             with _held_guard:
                 _held_locks[key] -= 1
         return
-    lpath.parent.mkdir(parents=True, exist_ok=True)
     while True:
-        fd = os.open(lpath, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            lpath.parent.mkdir(parents=True, exist_ok=True)
+            fd = os.open(lpath, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise VidaInputError(f"cannot write beside '{out}' ({exc.strerror}); choose another --out") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -206,7 +215,8 @@ def _remove_stale_stages(out: Path) -> None:
     parent = out.absolute().parent
     if not parent.is_dir():
         return
-    for q in parent.glob(f".{out.name}.*.part"):
+    stale = [*parent.glob(f".{out.name}.*.part"), *parent.glob(f".{out.name}.*.part.*")]
+    for q in stale:
         if q.is_dir():
             shutil.rmtree(q, ignore_errors=True)
         else:

@@ -206,6 +206,10 @@ def load_card(card: str | Path) -> Card:
         raw = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise VidaInputError(f"model card {path}: not valid TOML ({exc})") from None
+    except UnicodeDecodeError as exc:
+        raise VidaInputError(f"model card {path}: not a text file (byte {exc.start} is not UTF-8); give a TOML card") from None
+    except OSError as exc:
+        raise VidaInputError(f"model card {path}: cannot be read ({exc.strerror or exc.__class__.__name__})") from None
     return card_from_dict(raw, path=path)
 
 

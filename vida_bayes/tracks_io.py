@@ -21,6 +21,12 @@ from ._io import write_text_atomic
 
 #: Relative deviation of a time step from the median that counts as uneven.
 UNEVEN_TOLERANCE = 0.01
+#: Largest ``max |y - mean(y)| * N`` read: the periodogram squares it (and the likelihood squares that again
+#: for its curvature), which must stay far inside float64's 1.8e308.
+MAX_MAGNITUDE = 1e60
+#: Smallest standard deviation of a signal read: the card's priors and the optimiser's tolerances are in signal
+#: units, and below this a signal is indistinguishable from rounding noise in them.
+MIN_SPREAD = 1e-12
 
 
 @dataclass
@@ -63,20 +69,37 @@ class Signal:
 def read_table(path: str | os.PathLike) -> dict:
     """Read a tracks CSV into ``{column: float array}``."""
     path = Path(path)
+    if path.is_dir():
+        raise VidaInputError(f"tracks file '{path}' is a folder; give the CSV written by 'vida track' or 'vida simulate'")
     if not path.is_file():
         raise VidaInputError(f"tracks file '{path}' not found; give the CSV written by 'vida track' or 'vida simulate'")
     try:
         text = path.read_text(encoding="utf-8")
-    except (UnicodeDecodeError, OSError) as exc:
-        raise VidaInputError(f"cannot read '{path}' as a text CSV ({exc.__class__.__name__})") from None
+    except UnicodeDecodeError as exc:
+        raise VidaInputError(f"'{path}' is not a text CSV (byte {exc.start} is not UTF-8); give the CSV written by "
+                             "'vida track' or 'vida simulate'") from None
+    except OSError as exc:
+        raise VidaInputError(f"cannot read '{path}' ({exc.strerror or exc.__class__.__name__})") from None
+    if "\x00" in text:
+        raise VidaInputError(f"'{path}' holds NUL bytes: it is a binary file, not a text CSV")
     lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:
         raise VidaInputError(f"'{path}' is empty; expected a header line starting with 't'")
-    reader = csv.reader(lines)
-    header = [h.strip() for h in next(reader)]
-    rows = list(reader)
+    try:
+        parsed = list(csv.reader(lines))
+    except csv.Error as exc:
+        raise VidaInputError(f"'{path}' is not a readable CSV ({exc})") from None
+    header = [h.strip() for h in parsed[0]]
+    rows = parsed[1:]
     if not rows:
         raise VidaInputError(f"'{path}' has a header but no data rows")
+    seen = set()
+    for h in header:
+        if h == "":
+            raise VidaInputError(f"'{path}': the header has an empty column name")
+        if h in seen:
+            raise VidaInputError(f"'{path}': the header names column '{h}' twice; each column needs its own name")
+        seen.add(h)
     cols = {h: [] for h in header}
     for lineno, row in enumerate(rows, start=2):
         if len(row) != len(header):
@@ -112,6 +135,9 @@ def read_signal(path, column: str | None = None, fps: float | None = None) -> Si
         raise VidaInputError(f"'{path}': the first column must be 't' (seconds); found {header[0] if header else 'nothing'!r}")
     if column is None:
         column = "angle" if "angle" in table else "x0"
+    if column == "t" or column.startswith(("ok", "quality")) and column[len("ok" if column.startswith("ok") else "quality"):].isdigit():
+        raise VidaInputError(f"--signal {column!r} is the time stamps or a tracking flag, not a signal; choose a position "
+                             "or angle column (x0, y0, angle, ...)")
     if column not in table:
         have = ", ".join(h for h in header if h != "t")
         raise VidaInputError(f"'{path}' has no column '{column}' (columns: {have}); choose one with --signal")
@@ -168,11 +194,29 @@ def read_signal(path, column: str | None = None, fps: float | None = None) -> Si
                 best = (start, i)
             start = None
     if best[1] - best[0] < 2:
-        raise VidaInputError(f"'{path}': no valid samples in column '{column}' (all rows flagged ok=0)")
+        n_ok = int(ok.sum())
+        if n_ok == 0:
+            raise VidaInputError(f"'{path}': no valid samples in column '{column}' (all rows flagged ok=0)")
+        raise VidaInputError(
+            f"'{path}': column '{column}' has {n_ok} valid rows of {n_rows} but no two consecutive ones "
+            "(the ok flags alternate); the fit needs a run of consecutive valid samples"
+        )
     seg = slice(*best)
     ys = y[seg]
-    if np.ptp(ys) == 0 or np.std(ys) < 1e-12 * max(1.0, np.abs(ys).max()):
+    spread = float(np.max(np.abs(ys - np.mean(ys)))) if np.all(np.isfinite(ys)) else np.inf
+    if not spread * len(ys) < MAX_MAGNITUDE:
+        raise VidaInputError(
+            f"'{path}': column '{column}' swings by up to {spread:.3g} signal units over {len(ys)} samples, too large "
+            f"for the periodogram's squares in floating point (|y - mean| x N must stay below {MAX_MAGNITUDE:.0e}); "
+            "rescale the column (e.g. to other units) and fit again"
+        )
+    if np.ptp(ys) == 0 or np.std(ys) < 1e-12 * np.abs(ys).max():
         raise VidaInputError(f"'{path}': column '{column}' is constant; there is no motion to fit")
+    if np.std(ys) < MIN_SPREAD:
+        raise VidaInputError(
+            f"'{path}': column '{column}' varies by only {np.std(ys):.3g} signal units (standard deviation), below "
+            f"{MIN_SPREAD:g}; rescale the column (e.g. to other units) and fit again"
+        )
     return Signal(
         t=t[seg],
         y=ys,

@@ -4,6 +4,8 @@ from __future__ import annotations
 import os
 import sys
 
+from .. import _args as A
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -14,29 +16,33 @@ def register(sub) -> None:
         "ECDF plots) and the coverage of central 50/80/90/95 % intervals. Each finished simulation is "
         "saved under OUT/sims/; rerunning with the same --out continues the run.",
     )
-    p.add_argument("--model", required=True, help="model card: a name in models/ or a TOML path")
-    p.add_argument("--sims", type=int, required=True, help="number of simulations in the run (>= 1)")
+    p.add_argument("--model", required=True, type=A.path, help="model card: a name in models/ or a TOML path")
+    p.add_argument("--sims", type=A.positive_int, required=True, help="number of simulations in the run (>= 1)")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--jobs", type=int, default=None, help="local worker processes (default: the cores available)")
-    g.add_argument("--dask", metavar="ADDRESS", default=None, help="run on an existing Dask cluster, e.g. tcp://HOST:8786")
-    p.add_argument("--seed", type=int, default=0, help="run seed; simulation i uses SeedSequence([seed, i]) (default 0)")
-    p.add_argument("--duration", type=float, default=60.0, help="simulated record length in seconds (default 60)")
-    p.add_argument("--fps", type=float, default=30.0, help="simulated frame rate (default 30)")
+    g.add_argument("--jobs", type=A.positive_int, default=None, help="local worker processes (default: the cores available)")
+    g.add_argument("--dask", metavar="ADDRESS", type=A.name, default=None, help="run on an existing Dask cluster, e.g. tcp://HOST:8786")
+    p.add_argument("--seed", type=A.seed, default=0, help="run seed; simulation i uses SeedSequence([seed, i]) (default 0)")
+    p.add_argument("--duration", type=A.positive_float, default=60.0, help="simulated record length in seconds (default 60)")
+    p.add_argument("--fps", type=A.positive_float, default=30.0, help="simulated frame rate (default 30)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--out", required=True, help="run folder (created; reused to continue a run)")
+    p.add_argument("--out", required=True, type=A.path, help="run folder (created; reused to continue a run)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from .._errors import VidaInputError
-    from ._runner import run_calibration
+    from .._io import check_output_folder, output_lock
 
-    if args.sims < 1:
-        raise VidaInputError(f"--sims must be >= 1, got {args.sims}")
+    check_output_folder(args.out, inputs=[args.model])  # a run folder (run.json) is continued, not replaced
+    with output_lock(args.out):  # one calibration per run folder at a time
+        return _run_locked(args)
+
+
+def _run_locked(args) -> int:
     import signal
 
     from .._interrupts import preload
     from ..cards import load_card
+    from ._runner import run_calibration
 
     card = load_card(args.model)  # card errors before any work
     preload()
@@ -68,10 +74,19 @@ def run(args) -> int:
         # the finished simulations and the report are on disk. Exit at once: a worker stopped while
         # it was sending a result leaves the pool's manager thread waiting on a half-written
         # message, and the interpreter's exit would join that thread for ever
-        print("vida calibrate: interrupted", file=sys.stderr)
+        signum = stop_requested[0] if stop_requested else signal.SIGINT
+        name = "SIGTERM" if signum == signal.SIGTERM else "Ctrl-C"
+        print(f"vida calibrate: interrupted ({name}); the finished simulations and the report are kept in {args.out}",
+              file=sys.stderr)
         sys.stdout.flush()
         sys.stderr.flush()
-        os._exit(130)
+        from .._io import lock_path
+
+        try:  # os._exit skips the lock's clean-up; the kernel releases the lock itself, the file is removed here
+            os.unlink(lock_path(args.out))
+        except OSError:
+            pass
+        os._exit(128 + int(signum))
     finally:  # called in-process (tests, notebooks): leave the caller's handlers as they were
         for signum, handler in previous.items():
             signal.signal(signum, handler)

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import sys
 
+from .. import _args as A
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -15,18 +17,22 @@ def register(sub) -> None:
         "batches of a shrub, a snow and a boats scene over them. Prints where each output is, the wall time "
         "of each stage and the truth against the 90% credible intervals. Takes a few minutes on 2 cores.",
     )
-    p.add_argument("--out", default="demo_output", help="folder to write (default demo_output)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--draws", type=int, default=8, help="posterior draws per synthetic batch (default 8)")
+    p.add_argument("--out", default="demo_output", type=A.path, help="folder to write (default demo_output)")
+    p.add_argument("--seed", type=A.seed, default=0, help="random seed (default 0)")
+    p.add_argument("--draws", type=A.positive_int, default=8, help="posterior draws per synthetic batch (default 8)")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    from .._errors import VidaInputError
-    from . import format_table, run_demo
+    from .._io import check_output_folder, output_lock
 
-    if args.draws < 1:
-        raise VidaInputError("--draws must be >= 1")
+    check_output_folder(args.out)
+    with output_lock(args.out):  # one demo per folder at a time; each of its outputs is swapped in whole
+        return _run_locked(args)
+
+
+def _run_locked(args) -> int:
+    from . import format_table, run_demo
     from .._interrupts import preload
 
     preload()  # Ctrl-C then never lands inside an import the fits would make

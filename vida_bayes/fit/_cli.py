@@ -68,7 +68,7 @@ def run(args) -> int:
     from .._io import check_output_folder, output_lock
 
     check_tracks_path(args.tracks)
-    check_output_folder(args.out)
+    check_output_folder(args.out, inputs=[args.tracks, args.model])
     f0_range = _pair(args.f0_range, "--f0-range") if args.f0_range else None
     if f0_range is not None and not 0 < f0_range[0] < f0_range[1]:
         raise VidaInputError(f"--f0-range: need 0 < LOW < HIGH (Hz), got {args.f0_range!r}")

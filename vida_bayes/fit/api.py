@@ -231,7 +231,8 @@ def fit(
         The result and the summary (``None`` when ``out`` is not given).
     """
     if out is not None:
-        check_output_folder(out)  # before the work: an unusable --out is found now, not after the fit
+        # before the work: an unusable --out is found now, not after the fit
+        check_output_folder(out, inputs=[tracks, None if isinstance(card, Card) else card])
     with output_lock(out) if out is not None else contextlib.nullcontext():
         return _fit_locked(tracks, out, card, signal, method, fps, seed, force_draws, rest, f0_range, progress,
                            command, reference_wind)

@@ -99,6 +99,10 @@ def _read_toml(path: Path) -> dict:
         raise VidaInputError(f"scene card '{path}' not found") from None
     except tomllib.TOMLDecodeError as exc:
         raise VidaInputError(f"scene card '{path}' is not valid TOML ({exc})") from None
+    except UnicodeDecodeError as exc:
+        raise VidaInputError(f"scene card '{path}' is not a text file (byte {exc.start} is not UTF-8); give a TOML file") from None
+    except OSError as exc:  # a folder, no permission
+        raise VidaInputError(f"scene card '{path}' cannot be read ({exc.strerror or exc.__class__.__name__})") from None
 
 
 def load_scene_card(scene_cls, path=None) -> dict:

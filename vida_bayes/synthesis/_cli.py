@@ -1,6 +1,10 @@
 """``vida synth``: argument parser and runner."""
 from __future__ import annotations
 
+from pathlib import Path
+
+from .. import _args as A
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -11,25 +15,44 @@ def register(sub) -> None:
         "draw_<k>.csv and draw_<k>.mp4 per draw, ensemble.mp4 (all draws overlaid), synth_summary.json and, "
         "for wind, fig10_check.png (the observed tree re-driven by its posterior wind, as in the paper's Fig. 10).",
     )
-    p.add_argument("fit_dir", metavar="FIT_DIR", help="fit folder written by 'vida fit' (with a phenomenon)")
+    p.add_argument("fit_dir", metavar="FIT_DIR", type=A.path, help="fit folder written by 'vida fit' (with a phenomenon)")
     p.add_argument("--scene", required=True, choices=("shrub", "snow", "boats"), help="synthetic scene")
-    p.add_argument("--scene-card", default=None, metavar="FILE",
+    p.add_argument("--scene-card", default=None, metavar="FILE", type=A.path,
                    help="TOML over the scene's defaults in models/scenes/<scene>.toml (every key checked)")
-    p.add_argument("--draws", type=int, default=20, metavar="N", help="posterior draws to animate (default 20)")
-    p.add_argument("--video", default=None, metavar="SOURCE",
+    p.add_argument("--draws", type=A.positive_int, default=20, metavar="N", help="posterior draws to animate (default 20)")
+    p.add_argument("--video", default=None, metavar="SOURCE", type=A.path,
                    help="composite over this video (the one the fit was tracked from: same rate, covering the fit)")
-    p.add_argument("--seed", type=int, default=0, help="random seed: draw selection and scene randomness (default 0)")
-    p.add_argument("--fps", type=float, default=None, help="output frame rate without --video (default the fit's)")
+    p.add_argument("--seed", type=A.seed, default=0, help="random seed: draw selection and scene randomness (default 0)")
+    p.add_argument("--fps", type=A.positive_float, default=None, help="output frame rate without --video (default the fit's)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--out", required=True, metavar="DIR", help="folder to write")
+    p.add_argument("--out", required=True, metavar="DIR", type=A.path, help="folder to write (replaced whole if it holds an earlier output)")
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
-    from ._api import synth
+def _check_paths(args) -> None:
+    """The fit folder, ``--scene-card``, ``--video`` and ``--out``, checked before anything heavy is imported."""
+    from .._errors import VidaInputError
+    from .._io import check_output_folder
 
-    s = synth(args.fit_dir, args.out, scene=args.scene, draws=args.draws, scene_card=args.scene_card,
-              video=args.video, seed=args.seed, fps=args.fps, progress=not args.no_progress, command=args._argv)
+    if not Path(args.fit_dir).is_dir():
+        what = "is a file" if Path(args.fit_dir).exists() else "does not exist"
+        raise VidaInputError(f"fit folder '{args.fit_dir}' {what}; give the --out folder of 'vida fit'")
+    for flag, path in (("--scene-card", args.scene_card), ("--video", args.video)):
+        if path is not None and not Path(path).is_file():
+            what = "is a folder" if Path(path).is_dir() else "not found"
+            raise VidaInputError(f"{flag}: '{path}' {what}; give a file")
+    check_output_folder(args.out, inputs=[args.fit_dir, args.scene_card, args.video])
+
+
+def run(args) -> int:
+    from .._io import output_lock
+
+    _check_paths(args)
+    with output_lock(args.out):
+        from ._api import synth
+
+        s = synth(args.fit_dir, args.out, scene=args.scene, draws=args.draws, scene_card=args.scene_card,
+                  video=args.video, seed=args.seed, fps=args.fps, progress=not args.no_progress, command=args._argv)
     print(f"{s['scene']}: {s['n_draws']} draws x {s['n_frames']} frames at {s['fps']:.4g} fps, "
           f"{s['frame_size'][0]}x{s['frame_size'][1]} px")
     chk = s["fig10_check"]

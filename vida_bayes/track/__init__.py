@@ -213,9 +213,9 @@ def write_tracks(result: TrackResult, out) -> tuple[Path, Path]:
     Columns: ``t`` (s, 6 decimals); per point ``x<i>``, ``y<i>`` (px, 4
     decimals, ``nan`` where lost), ``ok<i>`` (1/0), ``quality<i>`` (ECC
     coefficient); with two points ``angle`` (rad, ``nan`` where either point
-    is lost).  Both files are written atomically.
+    is lost).  Both files are staged complete and renamed into place together.
     """
-    from .._io import atomic_path, write_json_atomic
+    from .._io import staged_output_files, write_json_atomic
 
     out = Path(out)
     side = sidecar_path(out)
@@ -231,9 +231,9 @@ def write_tracks(result: TrackResult, out) -> tuple[Path, Path]:
         cols.append(result.angle)
         fmt.append("%.8f")
     data = np.column_stack(cols) if n else np.zeros((0, len(fmt)))
-    with atomic_path(out) as tmp:
+    with staged_output_files(out, side) as (tmp, tmp_side):  # the CSV and its sidecar replace the old pair together
         np.savetxt(tmp, data, fmt=fmt, delimiter=",", header=",".join(_columns(p)), comments="")
-        write_json_atomic(side, result.provenance())
+        write_json_atomic(tmp_side, result.provenance())
     return out, side
 
 

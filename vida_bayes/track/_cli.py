@@ -6,6 +6,9 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+
+from .. import _args as A
 
 DESCRIPTION = """\
 Track square patches through a video with sub-pixel precision and write the
@@ -35,30 +38,30 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "track", help="track points through a video (sub-pixel) and write a Tracks CSV",
         description=DESCRIPTION, epilog=EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("video", metavar="VIDEO", help="the video file (anything OpenCV/FFmpeg decodes)")
+    p.add_argument("video", metavar="VIDEO", type=A.path, help="the video file (anything OpenCV/FFmpeg decodes)")
     p.add_argument("--point", action="append", metavar="X,Y", default=[],
                    help="a point to track, pixels in the first processed frame (x right, y down "
                         "from the top-left); repeat for more points; two points = mast top, mast base")
-    p.add_argument("--patch", type=int, default=31, metavar="PX",
+    p.add_argument("--patch", type=A.positive_int, default=31, metavar="PX",
                    help="side of the square patch tracked around each point, px (default 31; "
                         "use 41-61 for large frames)")
-    p.add_argument("--start", type=float, default=None, metavar="S", help="first time to track, seconds")
-    p.add_argument("--end", type=float, default=None, metavar="S", help="last time to track, seconds")
+    p.add_argument("--start", type=A.nonnegative_float, default=None, metavar="S", help="first time to track, seconds")
+    p.add_argument("--end", type=A.nonnegative_float, default=None, metavar="S", help="last time to track, seconds")
     p.add_argument("--reference", action="append", metavar="X,Y", default=[],
                    help="a point on the static background; the mean motion of the reference points "
                         "(camera shake) is subtracted from the tracked points; repeatable")
-    p.add_argument("--fps", type=float, default=None,
+    p.add_argument("--fps", type=A.positive_float, default=None,
                    help="frame rate to use when the container's is missing or wrong (sets t = frame/fps)")
-    p.add_argument("--preview", metavar="PNG", default=None,
+    p.add_argument("--preview", metavar="PNG", type=A.path, default=None,
                    help="write the first processed frame with each patch drawn and numbered; "
                         "without --out, only write this image and exit")
-    p.add_argument("--out", metavar="TRACKS.csv", default=None, help="the Tracks CSV to write")
+    p.add_argument("--out", metavar="TRACKS.csv", type=A.path, default=None, help="the Tracks CSV to write")
     p.add_argument("--strict-decode", action="store_true",
                    help="stop with an error (exit 2) if only part of the video decodes, instead of "
                         "tracking the decoded frames with a warning")
-    p.add_argument("--min-quality", type=float, default=0.6, metavar="RHO",
+    p.add_argument("--min-quality", type=A.finite_float, default=0.6, metavar="RHO",
                    help="ECC correlation coefficient below which a frame is flagged lost (default 0.6)")
-    p.add_argument("--search", type=int, default=None, metavar="PX",
+    p.add_argument("--search", type=A.positive_int, default=None, metavar="PX",
                    help="half-size of the coarse search window around the predicted position, px "
                         "(default max(16, patch/2)); it grows while a point is lost")
     p.add_argument("--update-reference", action="store_true",
@@ -72,10 +75,34 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+def _check_paths(args) -> None:
+    """The video, ``--out``, its sidecar and ``--preview``, checked before OpenCV is imported."""
+    from .._errors import VidaInputError
+    from .._io import check_output_file
+
+    video = Path(args.video)
+    if video.is_dir():
+        raise VidaInputError(f"video {args.video!r} is a folder; give the path of a video file")
+    if not video.exists():
+        raise VidaInputError(f"video {args.video!r} does not exist; check the path")
+    outputs = [("--preview", args.preview)]
+    if args.out is not None:
+        out = Path(args.out)
+        if out.suffix.lower() == ".json":
+            raise VidaInputError(f"--out {args.out!r} must not end in .json (the sidecar takes that name); use .csv")
+        outputs += [("--out", args.out), ("--out's sidecar", str(out.with_suffix(".json")))]
+    for flag, path in outputs:
+        if path is not None:
+            check_output_file(path, flag)
+            if Path(path).resolve() == video.resolve():
+                raise VidaInputError(f"{flag} {path!r} is the video itself; give another file name")
+
+
 def run(args) -> int:
     from .._errors import VidaInputError
-    from . import make_preview, sidecar_path, track
+    from .._io import output_lock
 
+    _check_paths(args)
     if not args.point:
         raise VidaInputError("no point to track; give at least one --point X,Y "
                              "(check it with --preview first)")
@@ -83,6 +110,8 @@ def run(args) -> int:
         raise VidaInputError("nothing to write; give --out TRACKS.csv (and/or --preview PNG to check "
                              "the points)")
     if args.out is None:
+        from . import make_preview
+
         textures = make_preview(args.video, args.point, patch=args.patch, start=args.start,
                                 reference=args.reference, fps=args.fps, out=args.preview)
         from ._align import MIN_TEXTURE
@@ -92,11 +121,14 @@ def run(args) -> int:
             flag = "" if tx["texture"] >= MIN_TEXTURE else f"  <-- too featureless (< {MIN_TEXTURE:g}), would be refused"
             print(f"  {tx['point']} ({tx['x']:g},{tx['y']:g}): texture {tx['texture']:.3g}{flag}")
         return 0
-    res = track(args.video, args.point, patch=args.patch, start=args.start, end=args.end,
-                reference=args.reference, fps=args.fps, preview=args.preview, out=args.out,
-                strict_decode=args.strict_decode, min_quality=args.min_quality, search=args.search,
-                update_reference=args.update_reference, time_source=args.time_source,
-                progress=not args.no_progress)
+    with output_lock(args.out):  # a second 'vida track' writing the same CSV is refused
+        from . import sidecar_path, track
+
+        res = track(args.video, args.point, patch=args.patch, start=args.start, end=args.end,
+                    reference=args.reference, fps=args.fps, preview=args.preview, out=args.out,
+                    strict_decode=args.strict_decode, min_quality=args.min_quality, search=args.search,
+                    update_reference=args.update_reference, time_source=args.time_source,
+                    progress=not args.no_progress)
     for w in res.warnings:
         print(f"vida track: warning: {w}", file=sys.stderr)
     print(res.summary(warnings=False))
