@@ -29,6 +29,7 @@ import shutil
 import signal
 import tempfile
 import threading
+import tomllib
 from pathlib import Path
 from typing import Iterator
 
@@ -342,6 +343,45 @@ def staged_output_files(*paths) -> Iterator[list[Path]]:
             for tmp in tmps:
                 with contextlib.suppress(FileNotFoundError):
                     tmp.unlink()
+
+
+def read_toml(path, what: str) -> dict:
+    """Parse a TOML file the user gave (a model or scene card); every fault is a one-line error naming ``what``.
+
+    Integers outside TOML's 64-bit range, which ``tomllib`` accepts, are refused
+    too: NumPy and the float conversions downstream cannot take them.
+
+    Raises
+    ------
+    VidaInputError
+        Not found, a folder, unreadable, not UTF-8 text, not valid TOML, or an
+        integer out of range.
+    """
+    try:
+        with open(path, "rb") as fh:
+            raw = tomllib.loads(fh.read().decode("utf-8"))
+    except FileNotFoundError:
+        raise VidaInputError(f"{what}: not found") from None
+    except UnicodeDecodeError as exc:
+        raise VidaInputError(f"{what}: not a text file (byte {exc.start} is not UTF-8); give a TOML file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise VidaInputError(f"{what}: not valid TOML ({exc})") from None
+    except OSError as exc:  # a folder, no permission
+        raise VidaInputError(f"{what}: cannot be read ({exc.strerror or exc.__class__.__name__})") from None
+    _check_integers(raw, what)
+    return raw
+
+
+def _check_integers(value, what: str, key: str = "") -> None:
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _check_integers(v, what, f"{key}.{k}" if key else str(k))
+    elif isinstance(value, list):
+        for v in value:
+            _check_integers(v, what, key)
+    elif isinstance(value, int) and not isinstance(value, bool) and not -(2 ** 63) <= value < 2 ** 63:
+        raise VidaInputError(f"{what}: '{key}' is an integer of {len(str(abs(value)))} digits, beyond TOML's "
+                             "64-bit range; write it as a float (e.g. 1e30)")
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:

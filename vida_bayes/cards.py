@@ -7,13 +7,13 @@ See ``models/generic_oscillator.toml`` for the documented keys.
 """
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ._errors import VidaInputError
+from ._io import read_toml
 from .priors import Prior, parse_prior
 
 #: Folder of the cards shipped with the project.
@@ -202,14 +202,7 @@ def load_card(card: str | Path) -> Card:
         improper or empty prior.
     """
     path = resolve_card_path(card)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise VidaInputError(f"model card {path}: not valid TOML ({exc})") from None
-    except UnicodeDecodeError as exc:
-        raise VidaInputError(f"model card {path}: not a text file (byte {exc.start} is not UTF-8); give a TOML card") from None
-    except OSError as exc:
-        raise VidaInputError(f"model card {path}: cannot be read ({exc.strerror or exc.__class__.__name__})") from None
+    raw = read_toml(path, f"model card {path}")
     return card_from_dict(raw, path=path)
 
 

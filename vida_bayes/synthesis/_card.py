@@ -13,7 +13,6 @@ that names the key and the file.
 from __future__ import annotations
 
 import copy
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -92,17 +91,9 @@ def _check_table(table, schema: dict, where: str, require: bool = True) -> dict:
 
 
 def _read_toml(path: Path) -> dict:
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise VidaInputError(f"scene card '{path}' not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise VidaInputError(f"scene card '{path}' is not valid TOML ({exc})") from None
-    except UnicodeDecodeError as exc:
-        raise VidaInputError(f"scene card '{path}' is not a text file (byte {exc.start} is not UTF-8); give a TOML file") from None
-    except OSError as exc:  # a folder, no permission
-        raise VidaInputError(f"scene card '{path}' cannot be read ({exc.strerror or exc.__class__.__name__})") from None
+    from .._io import read_toml
+
+    return read_toml(path, f"scene card '{path}'")
 
 
 def load_scene_card(scene_cls, path=None) -> dict:
