@@ -42,6 +42,16 @@ def _check_paths(args) -> None:
             what = "is a folder" if Path(path).is_dir() else "not found"
             raise VidaInputError(f"{flag}: '{path}' {what}; give a file")
     check_output_folder(args.out, inputs=[args.fit_dir, args.scene_card, args.video])
+    if args.video is not None:  # before the fit folder is read and the scene simulated
+        import cv2
+
+        cap = cv2.VideoCapture(str(args.video))
+        try:
+            if not cap.isOpened():
+                raise VidaInputError(f"--video: '{args.video}' cannot be decoded by OpenCV (not a video, or a "
+                                     "codec this build cannot read)")
+        finally:
+            cap.release()
 
 
 def run(args) -> int:
