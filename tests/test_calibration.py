@@ -323,7 +323,7 @@ def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_pat
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130, (err, masks)
+    assert proc.returncode == 128 + getattr(signal, signame), (err, masks)  # 130 for SIGINT, 143 for SIGTERM
     assert "interrupted" in err and "Traceback" not in err and "emcee" not in out_text + err, (out_text, err)
     kept = sorted((out / "sims").glob("sim_*.json"))
     # at once: measured 4-8 s with the cores shared by two other fits (starting and finishing two

@@ -250,7 +250,7 @@ DAMAGE = [
     ("summary-not-an-object", lambda d: (d / "summary.json").write_text("[1, 2]"), "summary.json"),
     ("summary-lacks-parameters", _summary_edit(lambda s: s.pop("parameters")), "lacks 'parameters'"),
     ("summary-lacks-input", _summary_edit(lambda s: s.pop("input")), "lacks 'input'"),
-    ("summary-lacks-paper-f0", _summary_edit(lambda s: s["paper"].pop("f0")), "summary.json' lacks the entry 'f0'"),
+    ("summary-lacks-paper-f0", _summary_edit(lambda s: s["paper"].pop("f0")), "summary.json' lacks 'paper.f0'"),
     ("posterior-truncated", _truncate("posterior.nc"), "posterior.nc' cannot be read"),
     ("posterior-random", lambda d: (d / "posterior.nc").write_bytes(os.urandom(3000)), "posterior.nc' cannot be read"),
     ("posterior-missing", lambda d: (d / "posterior.nc").unlink(), "no posterior.nc"),

@@ -122,7 +122,7 @@ def test_bad_inputs(sim_dir, tmp_path, capsys):
     _bad(capsys, ["fit", str(good), "--model", str(tmp_path / "held2.toml"), "--out", str(out)], out,
          'needs curvature_adjustment = "sandwich"')
     _bad(capsys, ["fit", str(good), "--model", "no_such_card", "--out", str(out)], out, "not found")
-    _bad(capsys, ["simulate", "--duration", "-1", "--out", str(out)], out, "must be > 0")
+    _bad(capsys, ["simulate", "--duration", "-1", "--out", str(out)], out, "--duration: must be a number > 0")
 
 
 def test_fps_override_rebuilds_uneven_time_stamps(tmp_path, capsys):

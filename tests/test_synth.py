@@ -358,7 +358,7 @@ def test_bad_inputs(tree_fit, wave_fit, generic_fit, tmp_path, capsys):
     _bad(capsys, ["synth", str(generic_fit), "--scene", "shrub"], out, "has no phenomenon")
     _bad(capsys, ["synth", str(tmp_path), "--scene", "shrub"], out, "not a fit folder")
     _bad(capsys, ["synth", str(tree_fit), "--scene", "shrub", "--draws", "201"], out, "exceeds the 200")
-    _bad(capsys, ["synth", str(tree_fit), "--scene", "shrub", "--draws", "0"], out, "--draws must be >= 1")
+    _bad(capsys, ["synth", str(tree_fit), "--scene", "shrub", "--draws", "0"], out, "--draws: must be an integer >= 1")
     slow = _video(tmp_path / "slow.mp4", 1200, 25.0)
     _bad(capsys, ["synth", str(tree_fit), "--scene", "shrub", "--video", str(slow)], out, "25 fps but the fit is at 30")
     short = _video(tmp_path / "short.mp4", 600, 30.0)

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -34,6 +34,7 @@ class FitFolder:
     idata: object
     model: object
     theta: np.ndarray | None
+    _force: object = field(default=None, repr=False)
 
     def force_draws(self):
         """The ``force_draws.nc`` dataset (xarray), or ``None`` when the fit wrote none (``--force-draws 0``).
@@ -43,6 +44,8 @@ class FitFolder:
         VidaInputError
             ``summary.json`` lists force draws but the file is missing, unreadable or lacks ``u(draw, time)``.
         """
+        if self._force is not None:
+            return self._force
         f = self.path / "force_draws.nc"
         listed = bool(self.summary.get("force_draws"))
         if not f.is_file():
@@ -57,6 +60,7 @@ class FitFolder:
                 raise VidaInputError(f"'{f}' has no variable '{name}'; rerun 'vida fit'")
         if ds["u"].dims != ("draw", "time") or ds.sizes.get("draw", 0) < 1:
             raise VidaInputError(f"'{f}': 'u' must be (draw, time) with at least one draw; rerun 'vida fit'")
+        self._force = ds
         return ds
 
 

@@ -27,7 +27,7 @@ def run(args) -> int:
     fit_dir = Path(args.fit_dir)
     if not fit_dir.is_dir():
         what = "is a file" if fit_dir.exists() else "does not exist"
-        raise VidaInputError(f"fit folder '{fit_dir}' {what}; give the --out folder of 'vida fit'")
+        raise VidaInputError(f"'{fit_dir}' is not a folder (it {what}); give the --out folder of 'vida fit'")
     if not (fit_dir / "summary.json").is_file():
         raise VidaInputError(f"'{fit_dir}' is not a fit folder (no summary.json); give the --out folder of 'vida fit'")
     check_output_folder(args.out, inputs=[fit_dir])

@@ -116,6 +116,13 @@ def load_context(fit_dir, figdir: Path, n_band_draws: int = N_BAND_DRAWS, seed: 
     method = summary.get("method")
     if method not in ("bayes", "paper"):
         raise VidaInputError(f"'{fit_dir}': unknown fit method {method!r} in summary.json; rerun 'vida fit'")
+    sfile = Path(fit_dir) / "summary.json"
+    for key in ("f0", "omega0"):
+        value = summary["paper"].get(key)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise VidaInputError(f"'{sfile}' lacks 'paper.{key}' (a number); rerun 'vida fit'")
+    if method == "bayes":
+        fit.force_draws()  # a damaged force_draws.nc is found now, before any figure is drawn
     inp = summary.get("input") or {}
     tracks = Path(inp.get("path") or "")
     if not inp.get("path") or not tracks.is_file():

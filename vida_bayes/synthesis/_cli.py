@@ -36,7 +36,7 @@ def _check_paths(args) -> None:
 
     if not Path(args.fit_dir).is_dir():
         what = "is a file" if Path(args.fit_dir).exists() else "does not exist"
-        raise VidaInputError(f"fit folder '{args.fit_dir}' {what}; give the --out folder of 'vida fit'")
+        raise VidaInputError(f"'{args.fit_dir}' is not a folder (it {what}); give the --out folder of 'vida fit'")
     for flag, path in (("--scene-card", args.scene_card), ("--video", args.video)):
         if path is not None and not Path(path).is_file():
             what = "is a folder" if Path(path).is_dir() else "not found"
