@@ -272,6 +272,34 @@ def test_report_on_a_damaged_fit_folder_names_the_file(case, env, tmp_path, capf
     assert not out.exists() and not _leftovers(out)
 
 
+def _as_wind_fit(phenomenon_bytes):
+    """A fit folder that claims a wind phenomenon, with ``phenomenon.nc`` holding ``phenomenon_bytes``."""
+    def fn(d):
+        _summary_edit(lambda s: s.update(phenomenon={"kind": "wind", "file": "phenomenon.nc"}))(d)
+        (d / "phenomenon.nc").write_bytes(phenomenon_bytes(d))
+    return fn
+
+
+SYNTH_DAMAGE = [
+    ("phenomenon-truncated", _as_wind_fit(lambda d: (d / "force_draws.nc").read_bytes()[:2000]), "phenomenon.nc' cannot be read"),
+    ("phenomenon-random", _as_wind_fit(lambda d: os.urandom(5000)), "phenomenon.nc' cannot be read"),
+    ("phenomenon-wrong-variables", _as_wind_fit(lambda d: (d / "force_draws.nc").read_bytes()), "has no wind_speed(draw, time)"),
+    ("summary-truncated", _truncate("summary.json", 0.3), "summary.json' is not valid JSON"),
+]
+
+
+@pytest.mark.parametrize("case", SYNTH_DAMAGE, ids=[c[0] for c in SYNTH_DAMAGE])
+def test_synth_on_a_damaged_fit_folder_names_the_file(case, env, tmp_path, capfd):
+    _, damage, match = case
+    fit = _damaged(env, tmp_path, damage)
+    out = tmp_path / "synth"
+    code, _, err = _run(capfd, ["synth", str(fit), "--scene", "shrub", "--no-progress", "--out", str(out)])
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert code == 2 and len(lines) == 1 and "Traceback" not in err, err
+    assert match in lines[0], lines[0]
+    assert not out.exists() and not _leftovers(out)
+
+
 # -- the valid --force-draws 0 case, and a refit with fewer outputs --------------------------------
 def test_refit_without_force_draws_leaves_no_stale_file_and_reports(env, tmp_path, capfd):
     fit = tmp_path / "fit"

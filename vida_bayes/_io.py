@@ -114,21 +114,24 @@ def check_output_folder(out, flag: str = "--out", inputs=()) -> Path:
             raise VidaInputError(f"{flag} '{p}': cannot list the folder ({exc.strerror})") from None
         if names and not names & set(OUTPUT_MARKERS):
             raise VidaInputError(
-                f"{flag} '{p}' is a folder of other files (no {' / '.join(OUTPUT_MARKERS[:3])}); an output folder "
-                "is replaced whole, so give a new or empty folder"
+                f"{flag} '{p}' is a folder of other files (no {' / '.join(OUTPUT_MARKERS[:3])}); vida writes only "
+                "into a new or empty folder or one of its own outputs"
             )
         if not os.access(p, os.W_OK | os.X_OK):
             raise VidaInputError(f"{flag} '{p}': cannot write in it (permission denied)")
     return p
 
 
-def check_output_file(out, flag: str = "--out") -> Path:
-    """Check that the file ``out`` can be written, before any work (no existing folder in the way)."""
+def check_output_file(out, flag: str = "--out", example: str = "tracks.csv") -> Path:
+    """Check that the file ``out`` can be written, before any work (no existing folder in the way).
+
+    ``example`` is the file name suggested when ``out`` is a folder.
+    """
     if out is None or not str(out).strip():
         raise VidaInputError(f"{flag}: empty path; give the file to write")
     p = Path(out)
     if p.is_dir():
-        raise VidaInputError(f"{flag} '{p}' is an existing folder; give a file name, e.g. '{p / 'tracks.csv'}'")
+        raise VidaInputError(f"{flag} '{p}' is an existing folder; give a file name, e.g. '{p / example}'")
     _check_parent(p, flag)
     if p.exists() and not os.access(p, os.W_OK):
         raise VidaInputError(f"{flag} '{p}': the file is not writable (permission denied)")

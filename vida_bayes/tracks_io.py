@@ -74,7 +74,7 @@ def read_table(path: str | os.PathLike) -> dict:
     if not path.is_file():
         raise VidaInputError(f"tracks file '{path}' not found; give the CSV written by 'vida track' or 'vida simulate'")
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a spreadsheet's byte-order mark is not part of the header
     except UnicodeDecodeError as exc:
         raise VidaInputError(f"'{path}' is not a text CSV (byte {exc.start} is not UTF-8); give the CSV written by "
                              "'vida track' or 'vida simulate'") from None

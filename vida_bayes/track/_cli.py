@@ -85,15 +85,15 @@ def _check_paths(args) -> None:
         raise VidaInputError(f"video {args.video!r} is a folder; give the path of a video file")
     if not video.exists():
         raise VidaInputError(f"video {args.video!r} does not exist; check the path")
-    outputs = [("--preview", args.preview)]
+    outputs = [("--preview", args.preview, "preview.png")]
     if args.out is not None:
         out = Path(args.out)
         if out.suffix.lower() == ".json":
             raise VidaInputError(f"--out {args.out!r} must not end in .json (the sidecar takes that name); use .csv")
-        outputs += [("--out", args.out), ("--out's sidecar", str(out.with_suffix(".json")))]
-    for flag, path in outputs:
+        outputs += [("--out", args.out, "tracks.csv"), ("--out's sidecar", str(out.with_suffix(".json")), "tracks.csv")]
+    for flag, path, example in outputs:
         if path is not None:
-            check_output_file(path, flag)
+            check_output_file(path, flag, example)
             if Path(path).resolve() == video.resolve():
                 raise VidaInputError(f"{flag} {path!r} is the video itself; give another file name")
 
