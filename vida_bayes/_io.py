@@ -143,10 +143,34 @@ _held_locks: dict[str, int] = {}
 _held_guard = threading.Lock()
 
 
+def _real(out) -> Path:
+    """``out`` as an absolute path with symbolic links resolved: one name per output, whatever way it is written."""
+    return Path(os.path.realpath(out))
+
+
 def lock_path(out) -> Path:
     """The hidden lock file beside ``out``."""
-    out = Path(out)
-    return out.absolute().parent / f".{out.name}.lock"
+    out = _real(out)
+    return out.parent / f".{out.name}.lock"
+
+
+def _make_parents(folder: Path) -> list[Path]:
+    """``mkdir -p folder``; returns the folders it created, outermost first."""
+    missing = []
+    q = folder
+    while not q.exists() and q != q.parent:
+        missing.append(q)
+        q = q.parent
+    folder.mkdir(parents=True, exist_ok=True)
+    return missing[::-1]
+
+
+def _remove_if_empty(folders: list[Path]) -> None:
+    for q in reversed(folders):
+        try:
+            q.rmdir()
+        except OSError:
+            return
 
 
 @contextlib.contextmanager
@@ -173,11 +197,13 @@ def output_lock(out) -> Iterator[None]:
             with _held_guard:
                 _held_locks[key] -= 1
         return
+    created = []
     while True:
         try:
-            lpath.parent.mkdir(parents=True, exist_ok=True)
+            created += _make_parents(lpath.parent)
             fd = os.open(lpath, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as exc:
+            _remove_if_empty(created)
             raise VidaInputError(f"cannot write beside '{out}' ({exc.strerror}); choose another --out") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -186,6 +212,7 @@ def output_lock(out) -> Iterator[None]:
                 holder = os.read(fd, 32).decode("ascii", "replace").strip()
             finally:
                 os.close(fd)
+            _remove_if_empty(created)
             who = f" (process {holder})" if holder.isdigit() else ""
             raise VidaInputError(
                 f"'{out}' is being written by another vida command{who}; wait for it to finish or choose another --out"
@@ -203,7 +230,7 @@ def output_lock(out) -> Iterator[None]:
     with _held_guard:
         _held_locks[key] = 1
     try:
-        _remove_stale_stages(Path(out))
+        _remove_stale_stages(_real(out))
         yield
     finally:
         with _held_guard:
@@ -212,11 +239,13 @@ def output_lock(out) -> Iterator[None]:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(lpath)
             os.close(fd)
+            if not _real(out).exists():  # nothing written: the folders made for it go too
+                _remove_if_empty(created)
 
 
 def _remove_stale_stages(out: Path) -> None:
     """Delete staging folders a killed writer of ``out`` left (only called with the lock held)."""
-    parent = out.absolute().parent
+    parent = out.parent
     if not parent.is_dir():
         return
     stale = [*parent.glob(f".{out.name}.*.part"), *parent.glob(f".{out.name}.*.part.*")]
@@ -305,16 +334,15 @@ def staged_output_dir(out: str | os.PathLike) -> Iterator[Path]:
         ``out`` cannot be an output folder (:func:`check_output_folder`) or
         another command is writing it.
     """
-    out = Path(out)
     check_output_folder(out)
     with output_lock(out):
-        out.absolute().parent.mkdir(parents=True, exist_ok=True)
-        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.absolute().parent))
+        out = _real(out)
+        stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
         try:
             os.chmod(stage, 0o755)
             yield stage
             with _signals_held():
-                _swap_in(stage, out.absolute())
+                _swap_in(stage, out)
         finally:
             with _signals_held():
                 shutil.rmtree(stage, ignore_errors=True)
