@@ -211,14 +211,25 @@ def test_one_parser_class_for_every_subcommand():
     assert all(type(p) is OneLineArgumentParser for p in sub.choices.values())
 
 
-def test_argument_errors_come_before_heavy_imports():
+@pytest.mark.parametrize("argv", [
+    ["fit", "missing.csv", "--out", "o"],
+    ["fit", "x.csv", "--out", "o", "--seed=-1"],
+    ["report", "missing_fit", "--out", "o"],
+    ["synth", "missing_fit", "--scene", "shrub", "--out", "o"],
+    ["track", "missing.mp4", "--point", "1,1", "--out", "t.csv"],
+    ["simulate", "--out", "/proc/vida_sim"],
+    ["calibrate", "--model", "generic_oscillator", "--sims", "1", "--out", "/proc/vida_cal"],
+    ["demo", "--out", "/proc/vida_demo"],
+], ids=lambda a: " ".join(a[:2]))
+def test_argument_and_path_errors_come_before_heavy_imports(argv, tmp_path):
     code = ("import sys; from vida_bayes.cli import main\n"
-            "rc = main(['fit', 'missing.csv', '--out', 'o'])\n"
-            "heavy = [m for m in ('numpy', 'scipy', 'arviz', 'cv2', 'xarray') if m in sys.modules]\n"
+            f"rc = main({argv!r})\n"
+            "heavy = [m for m in ('numpy', 'scipy', 'arviz', 'cv2', 'xarray', 'matplotlib') if m in sys.modules]\n"
             "print(rc, heavy)")
-    res = subprocess.run([PY, "-c", code], capture_output=True, text=True, timeout=120)
+    res = subprocess.run([PY, "-c", code], capture_output=True, text=True, timeout=120, cwd=tmp_path)
     assert res.stdout.strip() == "2 []", res.stdout + res.stderr
-    assert res.stderr.strip().count("\n") == 0 and "not found" in res.stderr
+    assert res.stderr.count("\n") == 1 and "error:" in res.stderr, res.stderr
+    assert not list(tmp_path.iterdir())
 
 
 # -- the fit folder's readers --------------------------------------------------------------------
