@@ -9,6 +9,9 @@
   refused with one line.  The lock is an ``flock`` on a hidden file beside
   the output, released by the kernel when its holder dies, so a crashed
   writer never leaves it stuck.
+* :func:`reading_folder` — a reader of several files of a folder holds a
+  shared ``flock`` on it; the swap waits for it, so what it reads comes from
+  one run.
 * :func:`check_output_folder`, :func:`check_output_file` — the output
   location checked before any work starts.
 
@@ -29,6 +32,7 @@ import shutil
 import signal
 import tempfile
 import threading
+import time
 import tomllib
 from pathlib import Path
 from typing import Iterator
@@ -257,6 +261,66 @@ def _remove_stale_stages(out: Path) -> None:
                 q.unlink()
 
 
+# -- readers and the swap -----------------------------------------------------------------------------
+#: Longest wait of a writer for the readers of the folder it replaces (s).
+READER_WAIT_S = 600.0
+
+
+@contextlib.contextmanager
+def reading_folder(folder) -> Iterator[None]:
+    """Read several files of an output folder as one version of it.
+
+    Holds a shared ``flock`` on the folder itself; a writer swapping a new
+    version in waits for it (:func:`staged_output_dir`), so the files read
+    in the block all come from the same run.  A folder that does not exist
+    is left to the caller's own checks.
+    """
+    path = Path(folder)
+    while True:
+        try:
+            fd = os.open(path, os.O_RDONLY | os.O_DIRECTORY)
+        except OSError:  # missing, not a folder, unreadable: the caller says which
+            yield
+            return
+        fcntl.flock(fd, fcntl.LOCK_SH)
+        try:
+            same = os.path.samestat(os.fstat(fd), os.stat(path))
+        except OSError:
+            same = False
+        if same:  # not swapped out between the open and the lock
+            break
+        os.close(fd)
+    try:
+        yield
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def _no_readers(folder: Path) -> Iterator[None]:
+    """Exclusive ``flock`` on the existing folder ``folder``: its readers have finished, new ones wait."""
+    try:
+        fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY)
+    except FileNotFoundError:
+        yield
+        return
+    try:
+        waited = 0.0
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if waited >= READER_WAIT_S:
+                    raise VidaInputError(f"'{folder}' has been read by another vida command for over "
+                                         f"{READER_WAIT_S:.0f} s; rerun when it has finished") from None
+                time.sleep(0.01)
+                waited += 0.01
+        yield
+    finally:
+        os.close(fd)
+
+
 # -- files and folders as units ----------------------------------------------------------------------
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[Path]:
@@ -324,7 +388,8 @@ def staged_output_dir(out: str | os.PathLike) -> Iterator[Path]:
     The block writes into a hidden sibling folder (``.OUT.*.part``).  When it
     finishes, that folder replaces ``out`` whole (an atomic exchange on
     Linux), so nothing of an earlier output survives and a reader sees the
-    old or the new folder.  If the block raises (a bad input, Ctrl-C,
+    old or the new folder (the swap waits for the readers that hold
+    :func:`reading_folder` on the old one).  If the block raises (a bad input, Ctrl-C,
     SIGTERM), the staging folder is deleted and ``out`` is left as it was.
     The output's lock (:func:`output_lock`) is held throughout.
 
@@ -341,7 +406,7 @@ def staged_output_dir(out: str | os.PathLike) -> Iterator[Path]:
         try:
             os.chmod(stage, 0o755)
             yield stage
-            with _signals_held():
+            with _no_readers(out), _signals_held():
                 _swap_in(stage, out)
         finally:
             with _signals_held():

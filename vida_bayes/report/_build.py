@@ -1,7 +1,6 @@
 """``make_report``: a fit folder in, ``index.html`` plus figures out."""
 from __future__ import annotations
 
-import shutil
 import time
 import warnings as _warnings
 from pathlib import Path
@@ -31,7 +30,7 @@ def make_report(fit_dir, out, command=None) -> Path:
         (it is, or holds, the fit folder).
     """
     from .. import __version__
-    from .._io import check_output_folder, output_lock, staged_output_dir
+    from .._io import check_output_folder, output_lock, reading_folder, staged_output_dir
     from . import sections as SEC
     from ._context import load_context
 
@@ -40,7 +39,9 @@ def make_report(fit_dir, out, command=None) -> Path:
     check_output_folder(out, inputs=[fit_dir])
     t0 = time.perf_counter()
     with output_lock(out), staged_output_dir(out) as stage:
-        ctx = load_context(fit_dir, stage / FIG_DIR)
+        with reading_folder(fit_dir):  # one version of the fit folder, even if a refit swaps a new one in
+            ctx = load_context(fit_dir, stage / FIG_DIR)
+            (stage / "summary.json").write_bytes((fit_dir / "summary.json").read_bytes())
         check_output_folder(out, inputs=[ctx.summary["input"].get("path")])
         try:
             with _warnings.catch_warnings():
@@ -50,7 +51,6 @@ def make_report(fit_dir, out, command=None) -> Path:
         except KeyError as exc:  # a section's entry missing from an edited or damaged summary.json
             raise VidaInputError(f"'{fit_dir / 'summary.json'}' lacks the entry {exc}; rerun 'vida fit'") from None
         warnings = list(ctx.summary.get("warnings") or []) + SEC.diagnostic_problems(ctx) + ctx.warnings
-        shutil.copyfile(fit_dir / "summary.json", stage / "summary.json")
         html = _render(ctx, sections, warnings, __version__, command, time.perf_counter() - t0)
         (stage / "index.html").write_text(html, encoding="utf-8")
     return out / "index.html"

@@ -87,10 +87,19 @@ def _observed(path: Path, summary: dict, n: int):
 
 
 def read_fit(fit_dir, need: str) -> FitInputs:
-    """Read and check a fit folder for a scene that needs phenomenon ``need`` ("wind" or "waves")."""
+    """Read and check a fit folder for a scene that needs phenomenon ``need`` ("wind" or "waves").
+
+    The files are read as one version of the folder, even while a refit swaps a new one in.
+    """
+    from .._io import reading_folder
+
+    with reading_folder(fit_dir):
+        return _read_fit(Path(fit_dir), need)
+
+
+def _read_fit(path: Path, need: str) -> FitInputs:
     from ..fit.load import read_summary
 
-    path = Path(fit_dir)
     sfile = path / "summary.json"
     summary = read_summary(path)
     try:
