@@ -158,3 +158,22 @@ def test_output_files_replace_the_old_pair_together(tmp_path):
         b.write_text("new")
     assert csv.read_text() == side.read_text() == "new"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["t.csv", "t.json"]
+
+
+def test_a_folder_built_in_place_is_all_or_nothing(tmp_path):
+    out = tmp_path / "demo_output"
+    out.mkdir()
+    _write(out, {"demo_summary.json": "old", "tree.avi": "old"})
+    with pytest.raises(KeyboardInterrupt):
+        with io.built_in_place(out) as d:
+            assert list(d.iterdir()) == []  # the earlier run is out of the way: no mixture while building
+            _write(d, {"tree.avi": "new, half written"})
+            raise KeyboardInterrupt
+    assert _snapshot_names(out) == {"demo_summary.json": "old", "tree.avi": "old"} and not _leftovers(out)
+    with io.built_in_place(out) as d:
+        _write(d, {"demo_summary.json": "new"})
+    assert _snapshot_names(out) == {"demo_summary.json": "new"} and not _leftovers(out)
+
+
+def _snapshot_names(folder: Path) -> dict:
+    return {p.name: p.read_text() for p in folder.iterdir()}

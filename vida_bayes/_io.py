@@ -5,6 +5,8 @@
 * :func:`staged_output_dir` — a whole output folder, staged complete in a
   hidden sibling and swapped in as one unit: a reader sees the old folder or
   the new one, never a mixture, and no file of an earlier run survives.
+* :func:`built_in_place` — the same all-or-nothing rule for a folder that
+  must be built at its final path (the demo's files name each other).
 * :func:`output_lock` — one writer per output at a time; a second one is
   refused with one line.  The lock is an ``flock`` on a hidden file beside
   the output, released by the kernel when its holder dies, so a crashed
@@ -411,6 +413,37 @@ def staged_output_dir(out: str | os.PathLike) -> Iterator[Path]:
         finally:
             with _signals_held():
                 shutil.rmtree(stage, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def built_in_place(out) -> Iterator[Path]:
+    """Build an output folder at its final path, all or nothing (for outputs whose files name each other by path).
+
+    Yields ``out``, an empty folder.  An earlier folder at ``out`` is moved aside first; if the block raises
+    (a bad input, Ctrl-C, SIGTERM), what it wrote is deleted and the earlier
+    folder is put back; on success the earlier one is deleted.  While the
+    block runs, ``out`` holds only the new, incomplete output: never a
+    mixture of two runs.  Call it with the output's lock held.
+    """
+    check_output_folder(out)
+    out = _real(out)
+    old = None
+    if out.is_dir() and any(out.iterdir()):
+        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
+        os.rmdir(old)
+        os.rename(out, old)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        yield out
+    except BaseException:
+        with _signals_held():
+            shutil.rmtree(out, ignore_errors=True)
+            if old is not None:
+                os.rename(old, out)
+        raise
+    if old is not None:
+        with _signals_held():
+            shutil.rmtree(old, ignore_errors=True)
 
 
 @contextlib.contextmanager

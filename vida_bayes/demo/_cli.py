@@ -24,10 +24,11 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from .._io import check_output_folder, output_lock
+    from .._io import built_in_place, check_output_folder, output_lock
 
     check_output_folder(args.out)
-    with output_lock(args.out):  # one demo per folder at a time; each of its outputs is swapped in whole
+    # one demo per folder at a time; an interrupted or failed demo leaves the earlier folder as it was
+    with output_lock(args.out), built_in_place(args.out):
         return _run_locked(args)
 
 
