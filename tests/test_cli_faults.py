@@ -333,7 +333,7 @@ def test_refit_without_force_draws_leaves_no_stale_file_and_reports(env, tmp_pat
 # SIGINT/SIGTERM held: here they are let through, as if they had arrived a moment earlier)
 _SLOW_SWAP = """
 import signal, sys, time
-import vida_bayes._io as io
+import vida_bayes._outputs as io
 real = io._swap_in
 def slow(stage, out):
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})

@@ -1,7 +1,6 @@
 """The output folder as a unit (:mod:`vida_bayes._io`): staged, swapped in whole, one writer at a time."""
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import threading
@@ -10,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-import vida_bayes._io as io
+import vida_bayes._outputs as io
 from vida_bayes._errors import VidaInputError
 
 
@@ -119,7 +118,7 @@ def test_folders_made_for_an_output_go_when_nothing_was_written(tmp_path):
 
 _HOLD = """
 import sys, time
-from vida_bayes._io import output_lock
+from vida_bayes._outputs import output_lock
 with output_lock(sys.argv[1]):
     print("locked", flush=True)
     time.sleep(60)

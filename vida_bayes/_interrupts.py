@@ -16,12 +16,16 @@ that unsafe:
 
 :func:`preload` imports what a long command needs lazily (the fit imports
 ArviZ for its first R-hat) with the signals held, before the work starts.
+:func:`signals_held` holds them around a few system calls that must not be
+cut in two (the swap of an output folder, the clean-up of a staging one).
 """
 from __future__ import annotations
 
+import contextlib
 import importlib
 import signal
 import threading
+from typing import Iterator
 
 #: what ``vida fit`` and ``vida calibrate`` would otherwise import in the middle of the work
 LONG_COMMAND_MODULES = ("scipy.optimize", "scipy.stats", "emcee", "arviz", "xarray", "matplotlib.pyplot", "tqdm.auto")
@@ -43,5 +47,18 @@ def preload(modules=LONG_COMMAND_MODULES) -> None:
     try:
         for name in modules:
             importlib.import_module(name)
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+@contextlib.contextmanager
+def signals_held() -> Iterator[None]:
+    """Hold SIGINT/SIGTERM for a few system calls that must not be cut in two (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
+    try:
+        yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)

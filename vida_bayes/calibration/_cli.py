@@ -30,7 +30,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from .._io import check_output_folder, output_lock
+    from .._outputs import check_output_folder, output_lock
 
     check_output_folder(args.out, inputs=[args.model])  # a run folder (run.json) is continued, not replaced
     with output_lock(args.out):  # one calibration per run folder at a time
@@ -80,7 +80,7 @@ def _run_locked(args) -> int:
               file=sys.stderr)
         sys.stdout.flush()
         sys.stderr.flush()
-        from .._io import lock_path
+        from .._outputs import lock_path
 
         try:  # os._exit skips the lock's clean-up; the kernel releases the lock itself, the file is removed here
             os.unlink(lock_path(args.out))

@@ -24,7 +24,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from .._io import built_in_place, check_output_folder, output_lock
+    from .._outputs import built_in_place, check_output_folder, output_lock
 
     check_output_folder(args.out)
     # one demo per folder at a time; an interrupted or failed demo leaves the earlier folder as it was

@@ -65,7 +65,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from .._io import check_output_folder, output_lock
+    from .._outputs import check_output_folder, output_lock
 
     check_tracks_path(args.tracks)
     check_output_folder(args.out, inputs=[args.tracks, args.model])

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import VidaInputError
-from .._io import atomic_path, check_output_folder, output_lock, sha256_file, staged_output_dir, write_json_atomic, write_text_atomic
+from .._io import atomic_path, sha256_file, write_json_atomic, write_text_atomic
+from .._outputs import check_output_folder, output_lock, staged_output_dir
 from ..cards import Card, load_card
 from ..priors import Prior
 from ..tracks_io import read_signal
@@ -48,7 +49,7 @@ def write_fit_folder(result: FitResult, out, signal=None, n_force_draws: int = 2
     """Write every file of a fit folder and return ``summary``.
 
     The folder is staged complete and swapped in whole
-    (:func:`vida_bayes._io.staged_output_dir`): no file of an earlier fit in
+    (:func:`vida_bayes._outputs.staged_output_dir`): no file of an earlier fit in
     ``out`` survives, and a reader never sees a mixture of two fits.
     """
     model, paper = result.model, result.paper

@@ -30,7 +30,7 @@ def make_report(fit_dir, out, command=None) -> Path:
         (it is, or holds, the fit folder).
     """
     from .. import __version__
-    from .._io import check_output_folder, output_lock, reading_folder, staged_output_dir
+    from .._outputs import check_output_folder, output_lock, reading_folder, staged_output_dir
     from . import sections as SEC
     from ._context import load_context
 

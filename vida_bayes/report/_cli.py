@@ -22,7 +22,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from .._errors import VidaInputError
-    from .._io import check_output_folder
+    from .._outputs import check_output_folder
 
     fit_dir = Path(args.fit_dir)
     if not fit_dir.is_dir():

@@ -26,7 +26,7 @@ def register(sub) -> None:
 
 def run(args) -> int:
     from .._errors import VidaInputError
-    from .._io import check_output_folder, output_lock
+    from .._outputs import check_output_folder, output_lock
 
     if args.duration * args.fps > MAX_SAMPLES:
         raise VidaInputError(f"--duration {args.duration:g} s at --fps {args.fps:g} is {args.duration * args.fps:.3g} "

@@ -32,7 +32,7 @@ def register(sub) -> None:
 def _check_paths(args) -> None:
     """The fit folder, ``--scene-card``, ``--video`` and ``--out``, checked before anything heavy is imported."""
     from .._errors import VidaInputError
-    from .._io import check_output_folder
+    from .._outputs import check_output_folder
 
     if not Path(args.fit_dir).is_dir():
         what = "is a file" if Path(args.fit_dir).exists() else "does not exist"
@@ -55,7 +55,7 @@ def _check_paths(args) -> None:
 
 
 def run(args) -> int:
-    from .._io import output_lock
+    from .._outputs import output_lock
 
     _check_paths(args)
     with output_lock(args.out):

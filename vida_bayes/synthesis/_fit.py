@@ -1,7 +1,6 @@
 """What ``vida synth`` reads from a fit folder: the frame grid, the observed signal and the phenomenon draws."""
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -91,7 +90,7 @@ def read_fit(fit_dir, need: str) -> FitInputs:
 
     The files are read as one version of the folder, even while a refit swaps a new one in.
     """
-    from .._io import reading_folder
+    from .._outputs import reading_folder
 
     with reading_folder(fit_dir):
         return _read_fit(Path(fit_dir), need)

@@ -215,7 +215,8 @@ def write_tracks(result: TrackResult, out) -> tuple[Path, Path]:
     coefficient); with two points ``angle`` (rad, ``nan`` where either point
     is lost).  Both files are staged complete and renamed into place together.
     """
-    from .._io import staged_output_files, write_json_atomic
+    from .._io import write_json_atomic
+    from .._outputs import staged_output_files
 
     out = Path(out)
     side = sidecar_path(out)

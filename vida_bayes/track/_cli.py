@@ -78,7 +78,7 @@ def register(subparsers) -> None:
 def _check_paths(args) -> None:
     """The video, ``--out``, its sidecar and ``--preview``, checked before OpenCV is imported."""
     from .._errors import VidaInputError
-    from .._io import check_output_file
+    from .._outputs import check_output_file
 
     video = Path(args.video)
     if video.is_dir():
@@ -100,7 +100,7 @@ def _check_paths(args) -> None:
 
 def run(args) -> int:
     from .._errors import VidaInputError
-    from .._io import output_lock
+    from .._outputs import output_lock
 
     _check_paths(args)
     if not args.point:
