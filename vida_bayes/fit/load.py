@@ -87,13 +87,9 @@ def _reason(exc: BaseException) -> str:
 
 
 #: Keys of ``summary.json`` every reader relies on, with the type each must have.
-REQUIRED_SUMMARY = {
-    "method": str,
-    "model": dict,
-    "input": dict,
-    "paper": dict,
-    "parameters": dict,
-}
+REQUIRED_SUMMARY = {"method": str, "model": dict, "input": dict}
+#: Further keys :func:`load_fit` (the report) relies on.
+REQUIRED_FOR_LOAD = {"paper": dict, "parameters": dict}
 
 
 def read_summary(fit_dir) -> dict:
@@ -123,14 +119,18 @@ def read_summary(fit_dir) -> dict:
         raise VidaInputError(
             f"'{path}' has fit format version {version!r}, newer than this vida_bayes understands ({FORMAT_VERSION}); upgrade vida_bayes"
         )
-    for key, kind in REQUIRED_SUMMARY.items():
-        if not isinstance(summary.get(key), kind):
-            raise VidaInputError(f"'{sfile}' lacks '{key}' (or it is not a {kind.__name__}); rerun 'vida fit'")
+    _require(summary, REQUIRED_SUMMARY, sfile)
     if summary["method"] not in ("bayes", "paper"):
         raise VidaInputError(f"'{sfile}': unknown fit method {summary['method']!r}; rerun 'vida fit'")
     if not isinstance(summary["model"].get("card"), str):
         raise VidaInputError(f"'{sfile}' lacks 'model.card'; rerun 'vida fit'")
     return summary
+
+
+def _require(summary: dict, keys: dict, sfile: Path) -> None:
+    for key, kind in keys.items():
+        if not isinstance(summary.get(key), kind):
+            raise VidaInputError(f"'{sfile}' lacks '{key}' (or it is not a {kind.__name__}); rerun 'vida fit'")
 
 
 def load_fit(fit_dir) -> FitFolder:
@@ -144,6 +144,7 @@ def load_fit(fit_dir) -> FitFolder:
     """
     path = Path(fit_dir)
     summary = read_summary(path)
+    _require(summary, REQUIRED_FOR_LOAD, path / "summary.json")
     idata = model = theta = None
     if summary.get("method") == "bayes":
         pfile = path / "posterior.nc"
