@@ -11,6 +11,7 @@ import numpy as np
 from .. import __version__
 from .._errors import VidaInputError
 from .._io import atomic_path, staged_output_dir, write_json_atomic, write_text_atomic
+from .._outputs import check_output_folder
 from ._card import load_scene_card
 from ._check import fig10_check, plot_fig10
 from ._fit import read_fit, select_draws
@@ -187,6 +188,7 @@ def synth(fit_dir, out, *, scene: str = "shrub", draws: int = 20, scene_card=Non
     if scene not in SCENES:
         raise VidaInputError(f"--scene: unknown scene {scene!r}; choose one of {', '.join(SCENES)}")
     cls = SCENES[scene]
+    check_output_folder(out, inputs=[fit_dir, scene_card, video])  # out is replaced whole: never over an input
     card = load_scene_card(cls, scene_card)
     fit = read_fit(fit_dir, cls.needs)
     idx = select_draws(fit.n_draws, int(draws), seed)
