@@ -76,6 +76,7 @@ def env(tmp_path_factory):
     (d / "dup.csv").write_text("t,x0,x0,ok0\n" + "".join(f"{i / 15},{i % 7},{i % 5},1\n" for i in range(900)))
     (d / "alternating.csv").write_text("t,x0,ok0\n" + "".join(f"{i / 15},{i % 7},{i % 2}\n" for i in range(900)))
     (d / "folder.csv").mkdir()
+    (d / "one_row.csv").write_text("t,x0\n0,1\n")
     (d / "binary.toml").write_bytes(bytes(range(256)) * 4)
     (d / "notvideo.mp4").write_bytes(os.urandom(4000))
     (d / "a_file").write_text("not a folder\n")
@@ -118,6 +119,7 @@ FIT_CASES = [
     ("tracks-alternating-ok", lambda e: _fit(e, tracks=e["d"] / "alternating.csv"), "alternate"),
     ("tracks-missing", lambda e: _fit(e, tracks=e["d"] / "missing.csv"), "not found"),
     ("tracks-binary", lambda e: _fit(e, tracks=e["d"] / "notvideo.mp4"), "not a text CSV"),
+    ("tracks-one-row", lambda e: _fit(e, tracks=e["d"] / "one_row.csv"), "has 1 data row"),
     ("signal-t", lambda e: _fit(e, "--signal", "t"), "time stamps"),
     ("signal-empty", lambda e: _fit(e, "--signal", ""), "--signal"),
     ("model-binary", lambda e: ["fit", str(e["tracks"]), "--model", str(e["d"] / "binary.toml"),
@@ -173,6 +175,9 @@ OTHER_CASES = [
     ("track-patch-abc", lambda e: ["track", "v.mp4", "--point", "1,1", "--patch", "abc", "--out", "t.csv"], "--patch"),
     ("demo-seed-negative", lambda e: ["demo", "--seed=-1", "--out", str(e["d"] / "never")], "--seed"),
     ("demo-out-existing-file", lambda e: ["demo", "--out", str(e["d"] / "a_file")], "existing file"),
+    ("demo-draws-beyond-the-fits", lambda e: ["demo", "--draws", "500", "--out", str(e["d"] / "never")], "at most 200"),
+    ("calibrate-sims-huge", lambda e: ["calibrate", "--model", "generic_oscillator", "--sims", "1000000000",
+                                       "--out", str(e["d"] / "never")], "at most 100000"),
 ]
 
 

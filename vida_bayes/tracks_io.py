@@ -168,8 +168,10 @@ def read_signal(path, column: str | None = None, fps: float | None = None) -> Si
             f"'{path}': column '{column}' has {bad_y.sum()} NaN/inf values in rows marked valid "
             f"(first at row {np.argmax(bad_y) + 2}); mark them ok=0 or remove them"
         )
+    if n_rows < 2:
+        raise VidaInputError(f"'{path}' has {n_rows} data row; a signal needs many samples")
     dts = np.diff(t)
-    if n_rows < 2 or np.any(dts <= 0):
+    if np.any(dts <= 0):
         i = int(np.argmax(dts <= 0)) if n_rows > 1 else 0
         raise VidaInputError(
             f"'{path}': 't' is not increasing (row {i + 3} has t={t[i + 1] if n_rows > 1 else t[0]:g} after {t[i]:g}); "

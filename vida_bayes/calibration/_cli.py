@@ -6,6 +6,9 @@ import sys
 
 from .. import _args as A
 
+#: Simulations in one run: more would not fit the task list in memory (and take years).
+MAX_SIMS = 100_000
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -32,6 +35,10 @@ def register(sub) -> None:
 def run(args) -> int:
     from .._outputs import check_output_folder, output_lock
 
+    if args.sims > MAX_SIMS:
+        from .._errors import VidaInputError
+
+        raise VidaInputError(f"--sims {args.sims}: at most {MAX_SIMS} simulations in a run")
     check_output_folder(args.out, inputs=[args.model])  # a run folder (run.json) is continued, not replaced
     with output_lock(args.out):  # one calibration per run folder at a time
         return _run_locked(args)

@@ -5,6 +5,9 @@ import sys
 
 from .. import _args as A
 
+#: Draws a synthetic batch can take: the demo's fits keep the default 200 posterior draws of the phenomenon.
+MAX_DRAWS = 200
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -24,8 +27,11 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
+    from .._errors import VidaInputError
     from .._outputs import built_in_place, check_output_folder, output_lock
 
+    if args.draws > MAX_DRAWS:  # found now, not after the videos, the tracking and the fits
+        raise VidaInputError(f"--draws {args.draws}: at most {MAX_DRAWS} (the demo's fits keep {MAX_DRAWS} posterior draws)")
     check_output_folder(args.out)
     # one demo per folder at a time; an interrupted or failed demo leaves the earlier folder as it was
     with output_lock(args.out), built_in_place(args.out):
