@@ -433,10 +433,15 @@ def test_sigterm_while_fitting_stops_with_one_line(env, tmp_path):
     assert not out.exists() and not _leftovers(out)
 
 
-def test_video_that_is_not_a_video_gives_one_line_without_ffmpeg_noise(env, tmp_path):
-    res = subprocess.run([PY, "-m", "vida_bayes.cli", "track", str(env["d"] / "notvideo.mp4"), "--point", "5,5",
-                          "--out", str(tmp_path / "t.csv")], capture_output=True, text=True, timeout=120)
+@pytest.mark.parametrize("command", ["track", "synth"])
+def test_video_that_is_not_a_video_gives_one_line_without_ffmpeg_noise(command, env, tmp_path):
+    video = tmp_path.parent / "not_a_video.mp4"  # FFmpeg probes it as MP4 and complains ("moov atom not found")
+    video.write_bytes(b"\x00\x00\x00\x18ftypmp42" + os.urandom(4000))
+    argv = (["track", str(video), "--point", "5,5", "--out", str(tmp_path / "t.csv")] if command == "track" else
+            ["synth", str(env["fit"]), "--scene", "shrub", "--video", str(video), "--out", str(tmp_path / "s")])
+    res = subprocess.run([PY, "-m", "vida_bayes.cli", *argv], capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and res.stderr.count("\n") == 1 and "moov" not in res.stderr, res.stderr
+    assert "--video" in res.stderr or "OpenCV" in res.stderr
     assert not list(tmp_path.iterdir())
 
 
