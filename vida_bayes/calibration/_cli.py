@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
 
 from .. import _args as A
@@ -17,7 +18,7 @@ def register(sub) -> None:
         description="Draw parameters from the card's prior, simulate in the time domain, fit each simulation as "
         "`vida fit` does, and report the ranks of the truths among posterior draws (uniformity tests, "
         "ECDF plots) and the coverage of central 50/80/90/95 % intervals. Each finished simulation is "
-        "saved under OUT/sims/; rerunning with the same --out continues the run.",
+        "appended to OUT/records.jsonl.gz; rerunning with the same --out continues the run.",
     )
     p.add_argument("--model", required=True, type=A.path, help="model card: a name in models/ or a TOML path")
     p.add_argument("--sims", type=A.positive_int, required=True, help="number of simulations in the run (>= 1)")

@@ -39,8 +39,9 @@ def run(args) -> int:
 
 
 def _run_locked(args) -> int:
-    from . import format_table, run_demo
     from .._interrupts import preload
+    from ._run import run_demo
+    from ._truth import format_table
 
     preload()  # Ctrl-C then never lands inside an import the fits would make
     print("vida demo: rendering two synthetic videos with known truth, then track -> fit -> report -> synth",

@@ -77,14 +77,14 @@ def run(args) -> int:
         _numbers(args.rest, "--rest", counts=(1, 2), what="X or X,SD")
     with output_lock(args.out):  # a second 'vida fit' on this --out is refused now, not after its fit
         from ..cards import load_card
-        from .api import fit
+        from .api import fit_tracks
 
         card = load_card(args.model)  # card errors before any work
         if args.method != "paper":
             from .._interrupts import preload
 
             preload()  # Ctrl-C then never lands inside an import the sampler would make
-        result, summary = fit(
+        result, summary = fit_tracks(
             args.tracks,
             out=args.out,
             card=card,

@@ -38,6 +38,11 @@ from __future__ import annotations
 import numpy as np
 
 from .._errors import VidaInputError
+from ..fit.force import latent_draws
+from ..fit.spectrum import interpolation_matrix
+from ..integrator import simulate_oscillator, truth_from_card
+from ..oscillator import transfer_function
+from ..priors import parse_prior
 from .base import Phenomenon
 
 G = 9.81
@@ -286,7 +291,6 @@ class WavePhenomenon(Phenomenon):
         names = ["log_hull_along", "log_draft"]
         self.spectrum_priors = []
         if self.spectrum == "jonswap":
-            from ..priors import parse_prior
 
             for key in ("hs", "tp"):
                 if key not in self.table:
@@ -361,10 +365,6 @@ class WavePhenomenon(Phenomenon):
         return gain, np.full(gain.shape[0], -np.inf)
 
     def derive(self, result, idx, theta, force, t, rng):
-        from ..fit.force import latent_draws
-        from ..fit.spectrum import interpolation_matrix
-        from ..oscillator import transfer_function
-
         model = result.model
         tr = self.transfer(model, theta)
 
@@ -432,9 +432,6 @@ class WavePhenomenon(Phenomenon):
         (``4 std`` of the whole record) and ``wave_period_peak``
         (:func:`smooth_peak_period` of the record over the band the true hull sees).
         """
-        from ..simulate import simulate_oscillator
-        from ..simulate._card import truth_from_card
-
         args = truth_from_card(card)
         draw = (lambda key: float(np.exp(self.priors[key].sample(rng)))) if from_prior else self.median
         la, d, h, a = (draw(k) for k in (self.along, "draft", "hull_height", "added_inertia"))

@@ -59,10 +59,10 @@ def run(args) -> int:
 
     _check_paths(args)
     with output_lock(args.out):
-        from ._api import synth
+        from ._api import synthesize
 
-        s = synth(args.fit_dir, args.out, scene=args.scene, draws=args.draws, scene_card=args.scene_card,
-                  video=args.video, seed=args.seed, fps=args.fps, progress=not args.no_progress, command=args._argv)
+        s = synthesize(args.fit_dir, args.out, scene=args.scene, draws=args.draws, scene_card=args.scene_card,
+                       video=args.video, seed=args.seed, fps=args.fps, progress=not args.no_progress, command=args._argv)
     print(f"{s['scene']}: {s['n_draws']} draws x {s['n_frames']} frames at {s['fps']:.4g} fps, "
           f"{s['frame_size'][0]}x{s['frame_size'][1]} px")
     chk = s["fig10_check"]

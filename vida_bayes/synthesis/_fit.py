@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import VidaInputError
+from ..fit.load import read_summary
+from ..tracks_io import read_signal
 
 _FIX = {
     "wind": "fit a tree with a wind card (e.g. 'vida fit TRACKS --model cantilever_tree')",
@@ -51,7 +53,7 @@ class FitInputs:
 
 
 def _open(path: Path):
-    import xarray as xr
+    import xarray as xr  # heavy (~1 s): imported when a fit folder is read, not by the parser
 
     try:
         with xr.open_dataset(path, engine="h5netcdf") as ds:
@@ -64,7 +66,7 @@ def _observed(path: Path, summary: dict, n: int):
     post = path / "posterior.nc"
     if post.is_file():
         try:
-            import arviz as az
+            import arviz as az  # heavy (~2 s), as xarray above
 
             y = np.asarray(az.from_netcdf(str(post)).observed_data["y"].values, dtype=float).ravel()
             if y.size == n:
@@ -75,8 +77,6 @@ def _observed(path: Path, summary: dict, n: int):
     tracks, col = inp.get("path"), inp.get("signal")
     if tracks and col and Path(tracks).is_file():
         try:
-            from ..tracks_io import read_signal
-
             sig = read_signal(tracks, column=col)
             if sig.y.size == n:
                 return np.asarray(sig.y, dtype=float)
@@ -97,8 +97,6 @@ def read_fit(fit_dir, need: str) -> FitInputs:
 
 
 def _read_fit(path: Path, need: str) -> FitInputs:
-    from ..fit.load import read_summary
-
     sfile = path / "summary.json"
     summary = read_summary(path)
     try:

@@ -1,4 +1,4 @@
-"""``vida track``: the command-line face of :func:`vida_bayes.track.track`.
+"""``vida track``: the command-line face of :func:`vida_bayes.track.track_video`.
 
 Kept cheap to import: OpenCV is imported only when the command runs.
 """
@@ -9,6 +9,9 @@ import sys
 from pathlib import Path
 
 from .. import _args as A
+from .._errors import VidaInputError
+
+# the tracker's modules (NumPy, OpenCV) are imported in run(), once the arguments and paths are checked
 
 DESCRIPTION = """\
 Track square patches through a video with sub-pixel precision and write the
@@ -99,7 +102,6 @@ def _check_paths(args) -> None:
 
 
 def run(args) -> int:
-    from .._errors import VidaInputError
     from .._outputs import output_lock
 
     _check_paths(args)
@@ -110,25 +112,25 @@ def run(args) -> int:
         raise VidaInputError("nothing to write; give --out TRACKS.csv (and/or --preview PNG to check "
                              "the points)")
     if args.out is None:
-        from . import make_preview
+        from ._align import MIN_TEXTURE
+        from ._preview import make_preview
 
         textures = make_preview(args.video, args.point, patch=args.patch, start=args.start,
                                 reference=args.reference, fps=args.fps, out=args.preview)
-        from ._align import MIN_TEXTURE
-
         print(f"wrote the preview {args.preview}")
         for tx in textures:
             flag = "" if tx["texture"] >= MIN_TEXTURE else f"  <-- too featureless (< {MIN_TEXTURE:g}), would be refused"
             print(f"  {tx['point']} ({tx['x']:g},{tx['y']:g}): texture {tx['texture']:.3g}{flag}")
         return 0
     with output_lock(args.out):  # a second 'vida track' writing the same CSV is refused
-        from . import sidecar_path, track
+        from ._result import sidecar_path
+        from ._tracker import track_video
 
-        res = track(args.video, args.point, patch=args.patch, start=args.start, end=args.end,
-                    reference=args.reference, fps=args.fps, preview=args.preview, out=args.out,
-                    strict_decode=args.strict_decode, min_quality=args.min_quality, search=args.search,
-                    update_reference=args.update_reference, time_source=args.time_source,
-                    progress=not args.no_progress)
+        res = track_video(args.video, args.point, patch=args.patch, start=args.start, end=args.end,
+                          reference=args.reference, fps=args.fps, preview=args.preview, out=args.out,
+                          strict_decode=args.strict_decode, min_quality=args.min_quality, search=args.search,
+                          update_reference=args.update_reference, time_source=args.time_source,
+                          progress=not args.no_progress)
     for w in res.warnings:
         print(f"vida track: warning: {w}", file=sys.stderr)
     print(res.summary(warnings=False))
