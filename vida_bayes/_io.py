@@ -1,21 +1,26 @@
-"""Small I/O helpers shared by every stage: atomic writes and checksums.
+"""Small I/O helpers shared by every stage: atomic files, JSON, checksums, the user's TOML files.
 
 Every file the tool writes goes to a temporary name in the same folder and
 is renamed into place only when complete, so an error never leaves a partial
-output behind.
+file behind.  Whole output folders are units too: see :mod:`vida_bayes._outputs`
+(:func:`staged_output_dir` is re-exported here for the stages that write one).
+Only the standard library is imported.
 """
 from __future__ import annotations
 
 import contextlib
 import hashlib
 import json
+import math
 import os
-import shutil
 import tempfile
+import tomllib
 from pathlib import Path
 from typing import Iterator
 
-import numpy as np
+from ._errors import VidaInputError
+from ._interrupts import signals_held
+from ._outputs import staged_output_dir  # noqa: F401  (the stages' import path)
 
 
 @contextlib.contextmanager
@@ -36,8 +41,48 @@ def atomic_path(path: str | os.PathLike, suffix: str | None = None) -> Iterator[
         yield tmp_path
         os.replace(tmp_path, path)
     finally:
-        if tmp_path.exists():
-            tmp_path.unlink()
+        with signals_held():
+            if tmp_path.exists():
+                tmp_path.unlink()
+
+
+def read_toml(path, what: str) -> dict:
+    """Parse a TOML file the user gave (a model or scene card); every fault is a one-line error naming ``what``.
+
+    Integers outside TOML's 64-bit range, which ``tomllib`` accepts, are refused
+    too: NumPy and the float conversions downstream cannot take them.
+
+    Raises
+    ------
+    VidaInputError
+        Not found, a folder, unreadable, not UTF-8 text, not valid TOML, or an
+        integer out of range.
+    """
+    try:
+        with open(path, "rb") as fh:
+            raw = tomllib.loads(fh.read().decode("utf-8"))
+    except FileNotFoundError:
+        raise VidaInputError(f"{what}: not found") from None
+    except UnicodeDecodeError as exc:
+        raise VidaInputError(f"{what}: not a text file (byte {exc.start} is not UTF-8); give a TOML file") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise VidaInputError(f"{what}: not valid TOML ({exc})") from None
+    except OSError as exc:  # a folder, no permission
+        raise VidaInputError(f"{what}: cannot be read ({exc.strerror or exc.__class__.__name__})") from None
+    _check_integers(raw, what)
+    return raw
+
+
+def _check_integers(value, what: str, key: str = "") -> None:
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _check_integers(v, what, f"{key}.{k}" if key else str(k))
+    elif isinstance(value, list):
+        for v in value:
+            _check_integers(v, what, key)
+    elif isinstance(value, int) and not isinstance(value, bool) and not -(2 ** 63) <= value < 2 ** 63:
+        raise VidaInputError(f"{what}: '{key}' is an integer of {len(str(abs(value)))} digits, beyond TOML's "
+                             "64-bit range; write it as a float (e.g. 1e30)")
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:
@@ -47,9 +92,7 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> None:
 
 
 def _json_default(obj):
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
+    if hasattr(obj, "tolist"):  # NumPy scalars and arrays
         return obj.tolist()
     if isinstance(obj, Path):
         return str(obj)
@@ -58,7 +101,7 @@ def _json_default(obj):
 
 def _finite_or_none(obj):
     """Replace NaN/inf by None so that the JSON stays standard."""
-    if isinstance(obj, float) and not np.isfinite(obj):
+    if isinstance(obj, float) and not math.isfinite(obj):
         return None
     if isinstance(obj, dict):
         return {k: _finite_or_none(v) for k, v in obj.items()}
@@ -85,28 +128,3 @@ def sha256_file(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
         for block in iter(lambda: fh.read(chunk), b""):
             h.update(block)
     return h.hexdigest()
-
-
-@contextlib.contextmanager
-def staged_output_dir(out: str | os.PathLike) -> Iterator[Path]:
-    """Stage a whole output folder, moving its files into ``out`` on success.
-
-    Files are written into a hidden sibling folder; if the block raises,
-    the staging folder is deleted and ``out`` is left as it was.
-    """
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    stage = Path(tempfile.mkdtemp(prefix=f".{out.name}.", suffix=".part", dir=out.parent))
-    os.chmod(stage, 0o755)
-    try:
-        yield stage
-        out.mkdir(parents=True, exist_ok=True)
-        for item in stage.iterdir():
-            target = out / item.name
-            if target.is_dir() and not item.is_dir():
-                shutil.rmtree(target)
-            elif target.is_dir():
-                shutil.rmtree(target)
-            os.replace(item, target)
-    finally:
-        shutil.rmtree(stage, ignore_errors=True)

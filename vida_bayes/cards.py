@@ -8,13 +8,13 @@ See ``models/generic_oscillator.toml`` for the documented keys.
 from __future__ import annotations
 
 import importlib
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ._errors import VidaInputError
+from ._io import read_toml
 from ._resources import models_dir
 from .priors import Prior, parse_prior
 
@@ -221,10 +221,7 @@ def load_card(card: str | Path) -> Card:
         improper or empty prior.
     """
     path = resolve_card_path(card)
-    try:
-        raw = tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise VidaInputError(f"model card {path}: not valid TOML ({exc})") from None
+    raw = read_toml(path, f"model card {path}")
     return card_from_dict(raw, path=path)
 
 

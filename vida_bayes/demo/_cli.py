@@ -3,10 +3,10 @@ from __future__ import annotations
 
 import sys
 
-from .._errors import VidaInputError
-from .._interrupts import preload
-from ._run import run_demo
-from ._truth import format_table
+from .. import _args as A
+
+#: Draws a synthetic batch can take: the demo's fits keep the default 200 posterior draws of the phenomenon.
+MAX_DRAWS = 200
 
 
 def register(sub) -> None:
@@ -20,16 +20,30 @@ def register(sub) -> None:
         "batches of a shrub, a snow and a boats scene over them. Prints where each output is, the wall time "
         "of each stage and the truth against the 90% credible intervals. Takes a few minutes on 2 cores.",
     )
-    p.add_argument("--out", default="demo_output", help="folder to write (default demo_output)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--draws", type=int, default=8, help="posterior draws per synthetic batch (default 8)")
+    p.add_argument("--out", default="demo_output", type=A.path, help="folder to write (default demo_output)")
+    p.add_argument("--seed", type=A.seed, default=0, help="random seed (default 0)")
+    p.add_argument("--draws", type=A.positive_int, default=8, help="posterior draws per synthetic batch (default 8)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars or progress lines")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
-    if args.draws < 1:
-        raise VidaInputError("--draws must be >= 1")
+    from .._errors import VidaInputError
+    from .._outputs import built_in_place, check_output_folder, output_lock
+
+    if args.draws > MAX_DRAWS:  # found now, not after the videos, the tracking and the fits
+        raise VidaInputError(f"--draws {args.draws}: at most {MAX_DRAWS} (the demo's fits keep {MAX_DRAWS} posterior draws)")
+    check_output_folder(args.out)
+    # one demo per folder at a time; an interrupted or failed demo leaves the earlier folder as it was
+    with output_lock(args.out), built_in_place(args.out):
+        return _run_locked(args)
+
+
+def _run_locked(args) -> int:
+    from .._interrupts import preload
+    from ._run import run_demo
+    from ._truth import format_table
+
     preload()  # Ctrl-C then never lands inside an import the fits would make
     print("vida demo: rendering two synthetic videos with known truth, then track -> fit -> report -> synth",
           flush=True)

@@ -12,6 +12,7 @@ from .. import __version__
 from .._errors import VidaInputError
 from .._io import atomic_path, staged_output_dir, write_json_atomic, write_text_atomic
 from .._progress import progress_bar
+from .._outputs import check_output_folder
 from ._card import load_scene_card
 from ._check import fig10_check, plot_fig10
 from ._fit import read_fit, select_draws
@@ -206,6 +207,7 @@ def synthesize(fit_dir, out, *, scene: str = "shrub", draws: int = 20, scene_car
         from .usd import require_pxr
 
         require_pxr()  # fail before any work when usd-core is missing
+    check_output_folder(out, inputs=[fit_dir, scene_card, video])  # out is replaced whole: never over an input
     card = load_scene_card(cls, scene_card)
     fit = read_fit(fit_dir, cls.needs)
     idx = select_draws(fit.n_draws, int(draws), seed)

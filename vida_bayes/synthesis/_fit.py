@@ -1,7 +1,6 @@
 """What ``vida synth`` reads from a fit folder: the frame grid, the observed signal and the phenomenon draws."""
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -87,8 +86,17 @@ def _observed(path: Path, summary: dict, n: int):
 
 
 def read_fit(fit_dir, need: str) -> FitInputs:
-    """Read and check a fit folder for a scene that needs phenomenon ``need`` ("wind" or "waves")."""
-    path = Path(fit_dir)
+    """Read and check a fit folder for a scene that needs phenomenon ``need`` ("wind" or "waves").
+
+    The files are read as one version of the folder, even while a refit swaps a new one in.
+    """
+    from .._outputs import reading_folder
+
+    with reading_folder(fit_dir):
+        return _read_fit(Path(fit_dir), need)
+
+
+def _read_fit(path: Path, need: str) -> FitInputs:
     sfile = path / "summary.json"
     summary = read_summary(path)
     try:

@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import VidaInputError
-from .._io import atomic_path, write_json_atomic
+from .._io import write_json_atomic
+from .._outputs import staged_output_files
 
 __all__ = ["METHOD", "TrackResult", "sidecar_path", "tracks_columns", "write_tracks"]
 
@@ -152,7 +153,7 @@ def write_tracks(result: TrackResult, out) -> tuple[Path, Path]:
     Columns: ``t`` (s, 6 decimals); per point ``x<i>``, ``y<i>`` (px, 4
     decimals, ``nan`` where lost), ``ok<i>`` (1/0), ``quality<i>`` (ECC
     coefficient); with two points ``angle`` (rad, ``nan`` where either point
-    is lost).  Both files are written atomically.
+    is lost).  Both files are staged complete and renamed into place together.
     """
     out = Path(out)
     side = sidecar_path(out)
@@ -168,7 +169,7 @@ def write_tracks(result: TrackResult, out) -> tuple[Path, Path]:
         cols.append(result.angle)
         fmt.append("%.8f")
     data = np.column_stack(cols) if n else np.zeros((0, len(fmt)))
-    with atomic_path(out) as tmp:
+    with staged_output_files(out, side) as (tmp, tmp_side):  # the CSV and its sidecar replace the old pair together
         np.savetxt(tmp, data, fmt=fmt, delimiter=",", header=",".join(tracks_columns(p)), comments="")
-        write_json_atomic(side, result.provenance())
+        write_json_atomic(tmp_side, result.provenance())
     return out, side
