@@ -463,7 +463,7 @@ def test_a_dying_worker_does_not_fail_the_queue(card_path, tmp_path, monkeypatch
     """A worker process killed mid-run breaks the pool: the pool restarts and the queued simulations still run."""
     import os
 
-    from vida_bayes.calibration import _runner
+    from vida_bayes.batch import executor as _runner  # the executor every batch shares
 
     calls = {"n": 0}
     real = _runner._new_pool

@@ -22,6 +22,7 @@ STAGES = (
     "vida_bayes.report._cli",
     "vida_bayes.synthesis._cli",
     "vida_bayes.calibration._cli",
+    "vida_bayes.series._cli",
     "vida_bayes.demo._cli",
 )
 

@@ -1,124 +1,27 @@
-"""A calibration run's simulation records: one compressed, append-only file per run.
+"""A calibration run's simulation records: the batch records store, and the loose files of earlier runs.
 
-``DIR/records.jsonl.gz`` holds one JSON object per line (one line per finished
-simulation), gzip-compressed.  It is read with any gzip tool
-(``zcat records.jsonl.gz | head -1``).
-
-Appending a record adds a new gzip *member* (a concatenation of gzip members
-is itself a valid gzip file) and syncs it to disk, so an append never rewrites
-what is already there.  A run stopped during an append (Ctrl-C, ``kill``, a
-crash) leaves at most a truncated last member: :func:`read_records` keeps the
-complete members before it, and the next :func:`append_record` cuts it off
-first; the simulation it held has no record, and a rerun redoes it.  At the
-end of an invocation :func:`compact` rewrites the file as a single member
-(written to a temporary name and renamed into place, so it is never half
-written), which compresses several times better than one member per record.
-
-Earlier runs kept one pretty-printed JSON file per simulation under
-``DIR/sims/``; :func:`import_json_records` moves such a folder into the store.
+The store itself (``DIR/records.jsonl.gz``, append-only, crash-safe) is
+:mod:`vida_bayes.batch.records`, shared by every batch.  Earlier calibration
+runs kept one pretty-printed JSON file per simulation under ``DIR/sims/``;
+:func:`import_json_records` moves such a folder into the store.
 """
 from __future__ import annotations
 
 import json
-import os
-import zlib
 from pathlib import Path
 
-from .._io import atomic_path, json_ready
+from ..batch.records import (  # noqa: F401  (re-exported: the calibration's names for the store)
+    RECORDS_FILE,
+    _line,
+    append_record,
+    compact,
+    read_records,
+    records_path,
+    write_records,
+)
 
-#: The records file of a run folder.
-RECORDS_FILE = "records.jsonl.gz"
 #: The folder of loose JSON records that earlier runs wrote.
 LEGACY_DIR = "sims"
-
-_GZIP = 16 + zlib.MAX_WBITS  # zlib's window-bits value for the gzip container
-
-
-def records_path(out) -> Path:
-    """``out/records.jsonl.gz``."""
-    return Path(out) / RECORDS_FILE
-
-
-def _members(data: bytes):
-    """Yield ``(end_offset, text)`` for each complete gzip member of ``data``; stop at a truncated one."""
-    offset = 0
-    while offset < len(data):
-        d = zlib.decompressobj(_GZIP)
-        try:
-            text = d.decompress(data[offset:])
-        except zlib.error:
-            return  # not gzip from here on (a torn write): the members before it stand
-        if not d.eof:
-            return  # the last member was cut short
-        offset = len(data) - len(d.unused_data)
-        yield offset, text
-
-
-def _scan(path: Path) -> tuple[list[dict], int, int]:
-    """The records in ``path``, the byte length of its intact part and its number of intact members."""
-    if not path.is_file():
-        return [], 0, 0
-    data = path.read_bytes()
-    records, good, n_members = [], 0, 0
-    for end, text in _members(data):
-        good, n_members = end, n_members + 1
-        for line in text.decode("utf-8").splitlines():
-            if line.strip():
-                records.append(json.loads(line))
-    return records, good, n_members
-
-
-def read_records(out, n_sims: int | None = None) -> list[dict]:
-    """The finished records of the run in ``out`` (index < ``n_sims`` if given), in index order.
-
-    A record stored twice (a simulation rerun after its record was lost) is
-    read once, the later copy winning.
-    """
-    records, _, _ = _scan(records_path(out))
-    by_index = {r["index"]: r for r in records}
-    return [by_index[i] for i in sorted(by_index) if n_sims is None or i < n_sims]
-
-
-def _line(record: dict) -> bytes:
-    """One record as a compact JSON line (non-finite floats ``null``, as the loose files had them)."""
-    return (json.dumps(json_ready(record), separators=(",", ":")) + "\n").encode("utf-8")
-
-
-def _gzip_member(payload: bytes, level: int) -> bytes:
-    c = zlib.compressobj(level, zlib.DEFLATED, _GZIP)
-    return c.compress(payload) + c.flush()
-
-
-def append_record(out, record: dict) -> None:
-    """Append one record to the run's file and sync it to disk; a torn tail left by a crash is cut off first."""
-    path = records_path(out)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if path.is_file():
-        _, good, _ = _scan(path)
-        if good < path.stat().st_size:
-            with open(path, "r+b") as fh:
-                fh.truncate(good)
-    with open(path, "ab") as fh:
-        fh.write(_gzip_member(_line(record), 6))
-        fh.flush()
-        os.fsync(fh.fileno())
-
-
-def write_records(out, records: list[dict]) -> None:
-    """Replace the run's file by ``records`` in one gzip member (atomically: old or new, never half)."""
-    payload = b"".join(_line(r) for r in sorted(records, key=lambda r: r["index"]))
-    with atomic_path(records_path(out)) as tmp:
-        tmp.write_bytes(_gzip_member(payload, 9))
-
-
-def compact(out) -> None:
-    """Rewrite the run's file as a single member holding each simulation's record once."""
-    path = records_path(out)
-    if not path.is_file():
-        return
-    records, good, n_members = _scan(path)
-    if n_members > 1 or good < path.stat().st_size or len({r["index"] for r in records}) < len(records):
-        write_records(out, read_records(out))
 
 
 def has_legacy_records(out) -> bool:

@@ -12,23 +12,20 @@ Run folder layout (``--out DIR``)::
 Simulation ``i`` is seeded by ``SeedSequence([seed, i])`` (see :mod:`._sim`), so
 the records do not depend on the executor or the number of workers, and
 rerunning with the same ``--out`` only runs the simulations that have no record.
+The simulations run on :mod:`vida_bayes.batch` (this process, a local pool or Dask),
+the executor every batch shares.
 """
 from __future__ import annotations
 
 import hashlib
 import json
-import multiprocessing as mp
-import os
-import signal
 import sys
 import time
-import traceback
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 from .._errors import VidaInputError
 from .._io import write_json_atomic
+from ..batch import Failure, Task, check_executor_args, connect_dask, default_jobs, describe, run_tasks
 from ..cards import Card, load_card
 from ..fit.run import check_record
 from ._records import append_record, compact, has_legacy_records, import_json_records, read_records, records_path
@@ -37,10 +34,6 @@ from ._sim import N_RANK_DRAWS, run_simulation
 
 #: Format of ``run.json`` and of each record (the JSON object; how the records are stored is :mod:`._records`).
 FORMAT_VERSION = 1
-#: Seconds to wait for a Dask scheduler before giving up.
-DASK_CONNECT_TIMEOUT_S = 5.0
-#: Thread-count variables set to 1 in local workers (as Dask's nanny does): one core per simulation.
-_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def card_checksum(card: Card) -> str:
@@ -89,144 +82,8 @@ def check_run_dir(out: Path, cfg: dict) -> None:
         raise VidaInputError(f"--out {out} holds a different calibration run ({shown}); use another folder or the same settings")
 
 
-def default_jobs() -> int:
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
-
-
-def _worker_init() -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops the pool
-
-
-def _iter_serial(tasks):
-    for t in tasks:
-        yield run_simulation(*t)
-
-
-def _new_pool(jobs: int):
-    saved = {v: os.environ.get(v) for v in _THREAD_VARS}
-    for v in _THREAD_VARS:
-        os.environ[v] = "1"
-    try:
-        return ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_worker_init)
-    finally:
-        for v, old in saved.items():
-            if old is None:
-                os.environ.pop(v, None)
-            else:
-                os.environ[v] = old
-
-
-def _stop_pool(ex) -> None:
-    procs = list(getattr(ex, "_processes", {}).values() or [])
-    ex.shutdown(wait=False, cancel_futures=True)
-    for p in procs:  # stop simulations in flight at once (Ctrl-C); finished ones are on disk
-        if p.is_alive():
-            p.terminate()
-    for p in procs:  # and make sure they are gone before the caller goes on (or exits)
-        p.join(timeout=2.0)
-        if p.is_alive():
-            p.kill()
-            p.join(timeout=2.0)
-
-
-#: Longest the main thread waits for a simulation before it checks for a pending signal (s).
-WAIT_POLL_S = 0.5
-
-#: A simulation in flight when a worker process died this many times is recorded as failed.
-MAX_POOL_BREAKS = 2
-
-
-def _iter_pool(tasks, jobs: int):
-    """Run ``tasks`` on a local process pool, yielding records as they finish.
-
-    A worker process that dies (killed, out of memory) breaks the whole pool
-    and fails every pending future; the pool is then restarted and the
-    unfinished simulations are submitted again, so only a simulation caught in
-    :data:`MAX_POOL_BREAKS` breaks is recorded as failed — not the queue behind it.
-    """
-    pending = list(tasks)
-    breaks: dict = {}
-    failed_starts = 0
-    while pending:
-        ex = _new_pool(jobs)
-        broken = False
-        try:
-            try:
-                futures = {ex.submit(run_simulation, *t): t for t in pending}
-            except BrokenProcessPool:  # a worker died before any simulation was handed out
-                failed_starts += 1
-                if failed_starts >= 3:
-                    raise RuntimeError("the local process pool broke three times before it could start a simulation")
-                continue
-            todo = set(futures)
-            while todo:
-                # a timed wait: a signal (Ctrl-C, kill) can be delivered to one of the pool's threads,
-                # and the main thread handles it only when it runs again. Blocked until the next
-                # simulation finished, a stop could take a whole fit (measured: > 30 s under load)
-                done, todo = wait(todo, timeout=WAIT_POLL_S, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    task = futures[fut]
-                    try:
-                        rec = fut.result()
-                    except BrokenProcessPool:
-                        broken = True
-                        continue
-                    except Exception as exc:  # pragma: no cover - run_simulation records its own errors
-                        rec = _crashed(task, exc)
-                    pending.remove(task)
-                    yield rec
-                if broken:
-                    break
-        finally:
-            _stop_pool(ex)
-        if broken:
-            # the pool hands work out in submission order (one call ahead per worker): only the first
-            # ``jobs + 1`` unfinished simulations can have been in a worker when it died
-            for task in list(pending[: jobs + 1]):
-                breaks[task[1]] = breaks.get(task[1], 0) + 1
-                if breaks[task[1]] >= MAX_POOL_BREAKS:
-                    pending.remove(task)
-                    yield _crashed(task, RuntimeError(f"a worker process died {MAX_POOL_BREAKS} times while this simulation was running"))
-
-
-def connect_dask(address: str, timeout: float = DASK_CONNECT_TIMEOUT_S):
-    """A ``dask.distributed.Client`` for ``address``, or a one-line :class:`VidaInputError`."""
-    try:
-        from dask.distributed import Client  # optional, and slow to import: only for --dask
-    except ImportError:
-        raise VidaInputError("--dask needs dask.distributed: pip install 'dask[distributed]'") from None
-    try:
-        return Client(address, timeout=f"{timeout}s", set_as_default=False)
-    except (OSError, TimeoutError, ValueError, TypeError) as exc:
-        raise VidaInputError(f"cannot reach the Dask scheduler at {address} within {timeout:g} s ({type(exc).__name__}: {exc})") from None
-
-
-def _iter_dask(tasks, client):
-    from dask.distributed import as_completed  # as connect_dask
-
-    futures = client.map(run_simulation, *zip(*tasks), pure=False, key=[f"vida-sbc-{t[1]}-{t[2]}" for t in tasks])
-    by_key = {f.key: t for f, t in zip(futures, tasks)}
-    try:
-        for fut in as_completed(futures, loop=client.loop):
-            try:
-                yield fut.result()
-            except Exception as exc:  # e.g. KilledWorker
-                yield _crashed(by_key[fut.key], exc)
-    finally:
-        client.cancel([f for f in futures if not f.done()])
-
-
-def _crashed(task, exc) -> dict:
-    _, index, seed, *_ = task
-    return {
-        "index": int(index),
-        "seed": [int(seed), int(index)],
-        "status": "failed",
-        "error": "".join(traceback.format_exception(type(exc), exc, exc.__traceback__)),
-    }
+def _crashed(task: Task, failure: Failure) -> dict:
+    return {"index": int(task.index), "seed": list(task.seed), "status": "failed", "error": failure.error}
 
 
 def run_calibration(
@@ -292,10 +149,7 @@ def run_calibration(
     if n < 64:
         raise VidaInputError(f"{duration:g} s at {fps:g} fps is only {n} samples; use at least 64")
     check_record(card, n, 1.0 / fps)
-    if jobs is not None and (dask is not None or client is not None):
-        raise VidaInputError("give --jobs or --dask, not both")
-    if jobs is not None and jobs < 1:
-        raise VidaInputError(f"--jobs must be >= 1, got {jobs}")
+    check_executor_args(jobs, dask, client)
     out = Path(out)
     cfg = run_config(card, seed, duration, fps)
     check_run_dir(out, cfg)
@@ -311,15 +165,10 @@ def run_calibration(
         import_json_records(out)
     done = {r["index"] for r in read_records(out, n_sims)}
     todo = [i for i in range(n_sims) if i not in done]
-    tasks = [(card, i, int(seed), float(duration), float(fps)) for i in todo]
-    if client is not None:
-        executor = f"dask {getattr(client.scheduler, 'address', dask)}"
-        it = _iter_dask(tasks, client) if tasks else iter(())
-    else:
-        jobs = jobs or default_jobs()
-        jobs = min(jobs, max(1, len(tasks)))
-        executor = f"local pool, {jobs} process(es)" if jobs > 1 else "serial (this process)"
-        it = _iter_pool(tasks, jobs) if (tasks and jobs > 1) else _iter_serial(tasks)
+    tasks = [Task(i, (int(seed), i), (card, i, int(seed), float(duration), float(fps))) for i in todo]
+    jobs = min(jobs or default_jobs(), max(1, len(tasks)))
+    executor = describe(jobs, client)
+    it = run_tasks(run_simulation, tasks, jobs=jobs, client=client, key_prefix=f"vida-sbc-{int(seed)}")
 
     bar = None
     if progress:
@@ -330,7 +179,9 @@ def run_calibration(
     t0 = time.perf_counter()
     interrupted = False
     try:
-        for rec in it:
+        for task, rec in it:
+            if isinstance(rec, Failure):
+                rec = _crashed(task, rec)
             append_record(out, rec)
             n_new += 1
             n_fail += rec["status"] != "ok"

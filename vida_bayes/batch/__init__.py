@@ -1,0 +1,25 @@
+"""Batches of seeded tasks: one executor (this process, local processes or Dask) and one records store.
+
+* :func:`run_tasks`, :class:`Task`, :class:`Failure` — run a batch, yield outcomes as tasks finish.
+* :func:`connect_dask`, :func:`default_jobs`, :func:`check_executor_args`, :func:`describe` — choose the executor.
+* :func:`append_record`, :func:`read_records`, :func:`compact` — the append-only ``records.jsonl.gz``
+  that makes a batch resumable.
+"""
+from .executor import Failure, Task, check_executor_args, connect_dask, default_jobs, describe, run_tasks
+from .records import RECORDS_FILE, append_record, compact, read_records, records_path, write_records
+
+__all__ = [
+    "Failure",
+    "RECORDS_FILE",
+    "Task",
+    "append_record",
+    "check_executor_args",
+    "compact",
+    "connect_dask",
+    "default_jobs",
+    "describe",
+    "read_records",
+    "records_path",
+    "run_tasks",
+    "write_records",
+]

@@ -1,0 +1,205 @@
+"""Running a series: the run folder, one seeded task per window on the batch executor, resuming.
+
+Run folder layout (``--out DIR``)::
+
+    DIR/run.json              what the series is (tracks file's checksum, card, window, step, options, seed):
+                              a rerun with other settings is refused
+    DIR/windows/<k>/          window k: its rows as a tracks file (tracks.csv) and the complete fit folder
+                              ``vida fit windows/<k>/tracks.csv --seed <fit seed> ...`` writes
+    DIR/records.jsonl.gz      one record per finished window (:mod:`vida_bayes.batch.records`)
+    DIR/series.csv, series.nc, series.json, index.html, series.png   the series (rewritten after every run)
+
+Window ``k`` is fitted with the seed ``SeedSequence([seed, k])`` gives (:func:`window_seed`),
+so the fits do not depend on the executor; a window with a record is done, one
+without is fitted again (its folder rewritten whole), so a rerun after an
+interruption finishes the rest and nothing is lost or fitted twice.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .._errors import VidaInputError
+from .._io import sha256_file, write_json_atomic, write_text_atomic
+from ..batch import Failure, Task, append_record, check_executor_args, compact, connect_dask, default_jobs, describe, read_records, run_tasks
+from ..cards import Card, load_card
+from ..fit.api import fit_tracks
+from ..fit.run import check_record
+from ..tracks_io import format_table, read_signal, read_table
+from ._windows import MAX_INVALID_DEFAULT, plan_windows
+
+#: Format of ``run.json`` and of the window records.
+FORMAT_VERSION = 1
+#: Keys of ``run.json`` that must match for a rerun to continue a series.
+_IDENTITY = ("format_version", "tracks_sha256", "card_sha256", "window_s", "step_s", "max_invalid", "seed", "fit_options")
+
+
+def window_seed(seed: int, index: int) -> int:
+    """The ``vida fit --seed`` of window ``index`` in a series seeded ``seed``."""
+    return int(np.random.SeedSequence([int(seed), int(index)]).generate_state(1)[0] % (2**31 - 1))
+
+
+def _card_sha(card: Card) -> str:
+    import hashlib
+
+    return hashlib.sha256(json.dumps(card.raw, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def fit_window(tracks_csv: str, out: str, card, seed: int, fit_options: dict, report: bool = False) -> dict:
+    """Fit one window's tracks file into its fit folder, as ``vida fit`` does; return the window's record part.
+
+    The diagnostics are over the quantities sampled by the chains (those with an R-hat): the
+    phenomenon's independent draws have none.  With ``report`` the window's own report is written
+    to ``out/report/`` (as ``vida report``).
+    """
+    _, summary = fit_tracks(tracks_csv, out=out, card=card, seed=seed, **fit_options)
+    if report:
+        from ..report import make_report
+
+        make_report(out, Path(out) / "report")
+    params = summary["parameters"]
+    sampled = [s for s in params.values() if s.get("r_hat") is not None and np.isfinite(s["r_hat"])]
+    rhat = [s["r_hat"] for s in sampled]
+    ess = [s["ess_bulk"] for s in sampled if s.get("ess_bulk") is not None and np.isfinite(s["ess_bulk"])]
+    return {"parameters": params, "warnings": summary["warnings"],
+            "r_hat_max": max(rhat) if rhat else None, "ess_bulk_min": min(ess) if ess else None}
+
+
+def _check_out(out: Path, cfg: dict) -> None:
+    if out.exists() and not out.is_dir():
+        raise VidaInputError(f"--out {out} exists and is not a folder")
+    path = out / "run.json"
+    if not path.is_file():
+        if (out / "windows").exists() or (out / "records.jsonl.gz").exists():
+            raise VidaInputError(f"--out {out} holds windows but no run.json; use another folder")
+        return
+    try:
+        old = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise VidaInputError(f"--out {out}: cannot read run.json ({exc}); use another folder") from None
+    diffs = [k for k in _IDENTITY if old.get(k) != cfg.get(k)]
+    if diffs:
+        raise VidaInputError(f"--out {out} holds another series (different {', '.join(diffs)}); use another folder or the same settings")
+
+
+def run_series(tracks, out, *, card="generic_oscillator", window: float, step: float | None = None,
+               max_invalid: float = MAX_INVALID_DEFAULT, seed: int = 0, fit_options: dict | None = None,
+               reports: bool = False,
+               jobs: int | None = None, dask: str | None = None, client=None, progress: bool = False,
+               command=None, should_stop=None) -> dict:
+    """Fit every window of a long record and write the series (the Python face of ``vida series``).
+
+    Parameters
+    ----------
+    tracks : path
+        Tracks CSV of the whole record.
+    out : path
+        Run folder (see the module docstring).
+    card : str, Path or Card
+    window, step : float
+        Window length and start-to-start spacing (s); ``step`` defaults to ``window``.
+    max_invalid : float
+        Largest share of invalid frames a fitted window may have (the others are skipped and listed).
+    seed : int
+        Series seed; window ``k`` is fitted with :func:`window_seed` ``(seed, k)``.
+    fit_options : dict, optional
+        Keyword arguments of :func:`vida_bayes.fit.api.fit_tracks` (``signal``, ``force_draws``,
+        ``rest``, ``f0_range``, ``reference_wind``); the method is always ``bayes``.
+    jobs, dask, client
+        The executor (:mod:`vida_bayes.batch`).
+    reports : bool
+        Write each window's report (``windows/<k>/report/index.html``), linked from the series' page.
+    should_stop : callable, optional
+        Asked after each finished window; ``True`` stops the run as Ctrl-C does.
+
+    Returns
+    -------
+    dict
+        The content of ``series.json`` plus ``n_new`` and ``wall_time_s``.
+    """
+    from ._outputs import write_series
+
+    card = card if isinstance(card, Card) else load_card(card)
+    fit_options = dict(fit_options or {})
+    if not (0 <= max_invalid < 1):
+        raise VidaInputError(f"--max-invalid must be in [0, 1), got {max_invalid}")
+    check_executor_args(jobs, dask, client)
+    sig = read_signal(tracks, column=fit_options.get("signal"), fps=fit_options.get("fps"))
+    plan = plan_windows(sig.t_all, sig.ok_all, window, step)
+    check_record(card, plan[0].n_rows, sig.dt)
+    out = Path(out)
+    cfg = {"format_version": FORMAT_VERSION, "tracks": str(tracks), "tracks_sha256": sha256_file(tracks),
+           "card": card.name, "card_sha256": _card_sha(card), "window_s": float(window),
+           "step_s": float(step if step is not None else window), "max_invalid": float(max_invalid),
+           "seed": int(seed), "fit_options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in sorted(fit_options.items())}}
+    _check_out(out, cfg)
+    own_client = dask is not None
+    if own_client:
+        client = connect_dask(dask)
+    out.mkdir(parents=True, exist_ok=True)
+    if not (out / "run.json").is_file():
+        write_json_atomic(out / "run.json", cfg)
+    skipped = [w for w in plan if w.invalid_fraction > max_invalid]
+    fitted = [w for w in plan if w.invalid_fraction <= max_invalid]
+    done = {r["index"] for r in read_records(out)}
+    table = read_table(tracks)
+    header = table.pop("__header__")
+    if fit_options.get("fps") is not None:
+        table["t"] = sig.t_all
+    tasks = []
+    for w in fitted:
+        if w.index in done:
+            continue
+        wdir = out / "windows" / str(w.index)
+        csv = wdir / "tracks.csv"
+        write_text_atomic(csv, format_table({h: table[h][w.row0:w.row1] for h in header}))
+        opts = {k: v for k, v in fit_options.items() if k != "fps"}
+        tasks.append(Task(w.index, [int(seed), w.index], (str(csv), str(wdir), card, window_seed(seed, w.index), opts, bool(reports))))
+    jobs = min(jobs or default_jobs(), max(1, len(tasks)))
+    executor = describe(jobs, client)
+    by_index = {w.index: w for w in plan}
+    it = run_tasks(fit_window, tasks, jobs=jobs, client=client, key_prefix=f"vida-series-{cfg['tracks_sha256'][:12]}-{seed}")
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(fitted), initial=len(fitted) - len(tasks), desc="vida series", unit="window", file=sys.stderr)
+    n_new, interrupted, t0 = 0, False, time.perf_counter()
+    try:
+        for task, outcome in it:
+            w = by_index[task.index]
+            rec = {"index": w.index, "seed": task.seed, "fit_seed": window_seed(seed, w.index),
+                   "start_s": w.start_s, "end_s": w.end_s, "n_rows": w.n_rows, "n_invalid": w.n_invalid}
+            if isinstance(outcome, Failure):
+                rec.update(status="failed", error=outcome.error)
+            else:
+                rec.update(status="ok", **outcome)
+            append_record(out, rec)
+            n_new += 1
+            if bar is not None:
+                bar.update(1)
+            if should_stop is not None and should_stop():
+                raise KeyboardInterrupt
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if bar is not None:
+            bar.close()
+        if hasattr(it, "close"):
+            it.close()
+        if own_client:
+            client.close()
+        compact(out)
+    if interrupted:
+        raise KeyboardInterrupt
+    records = [r for r in read_records(out) if r["index"] in {w.index for w in fitted}]
+    series = write_series(out, plan, skipped, records, cfg, provenance={
+        "command": " ".join(command) if command else None, "executor": executor,
+        "this_invocation": {"new_windows": n_new, "wall_time_s": time.perf_counter() - t0}})
+    series["n_new"] = n_new
+    series["wall_time_s"] = time.perf_counter() - t0
+    return series
