@@ -42,9 +42,12 @@ WAIT_POLL_S = 0.5
 MAX_POOL_BREAKS = 2
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Task:
-    """One unit of a batch: ``func(*args)`` with ``index`` (its key in the batch) and ``seed`` (JSON-able)."""
+    """One unit of a batch: ``func(*args)`` with ``index`` (its key in the batch) and ``seed`` (JSON-able).
+
+    Tasks compare and hash by identity: a batch may hold equal arguments twice.
+    """
 
     index: int
     seed: Any

@@ -140,19 +140,22 @@ def _write_page(out: Path, series: dict, ok, by_index) -> None:
     changes = series["changes"]
     if ok and shown:
         fig, axes = figure(len(shown), 1, height=2.0 * len(shown) + 0.6, sharex=True, squeeze=False)
-        mid = np.array([0.5 * (r["start_s"] + r["end_s"]) for r in ok])
-        bad = np.array([not diagnostics_ok(r) for r in ok])
+        bad = [not diagnostics_ok(r) for r in ok]
         for ax, q in zip(axes[:, 0], shown):
-            lo, md, hi = (np.array([r["parameters"][q][s] for r in ok], float) for s in ("q05", "q50", "q95"))
-            ax.fill_between(mid, lo, hi, color=POST, alpha=0.25, step=None, label="90 % interval")
-            ax.plot(mid, md, "o-", color=POST, ms=4, label="median")
-            if bad.any():
-                ax.plot(mid[bad], md[bad], "x", color=INVALID, ms=9, mew=2, label="failed a diagnostic")
+            for k, r in enumerate(ok):  # each window's band over the time it covers: nothing drawn between windows
+                s = r["parameters"][q]
+                first = k == 0
+                ax.fill_between([r["start_s"], r["end_s"]], s["q05"], s["q95"], color=POST, alpha=0.25, lw=0,
+                                label="90 % interval" if first else None)
+                ax.plot([r["start_s"], r["end_s"]], [s["q50"]] * 2, color=POST, lw=2, label="median" if first else None)
+                if bad[k]:
+                    ax.plot(0.5 * (r["start_s"] + r["end_s"]), s["q50"], "x", color=INVALID, ms=9, mew=2,
+                            label="failed a diagnostic" if k == bad.index(True) else None)
             for c in changes:
                 if c["quantity"] == q:
                     ax.axvline(by_index[c["after_window"]].start_s, color=INVALID, ls="--", lw=1)
             ax.set_ylabel(q)
-        axes[-1, 0].set_xlabel("time (s), window centre")
+        axes[-1, 0].set_xlabel("time (s)")
         axes[0, 0].legend(loc="best")
         fig.savefig(out / "series.png")
         import matplotlib.pyplot as plt

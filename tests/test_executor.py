@@ -1,0 +1,70 @@
+"""The batch executor: the same outcomes serially, on local processes and on Dask; failures; resuming."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vida_bayes._errors import VidaInputError
+from vida_bayes.batch import Failure, Task, append_record, check_executor_args, compact, read_records, run_tasks
+
+
+def seeded_work(index: int, seed: int, fail_on: int = -1) -> dict:
+    """A pure task: what it returns depends only on its seed (and it fails on request)."""
+    if index == fail_on:
+        raise ValueError(f"task {index} fails on purpose")
+    rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
+    x = rng.normal(size=2000)
+    return {"index": index, "mean": float(x.mean()), "q90": float(np.quantile(x, 0.9))}
+
+
+def _tasks(n=6, seed=5, fail_on=-1):
+    return [Task(i, [seed, i], (i, seed, fail_on)) for i in range(n)]
+
+
+def _collect(it) -> dict:
+    return {t.index: (o if not isinstance(o, Failure) else "failed") for t, o in it}
+
+
+def test_serial_two_processes_and_dask_give_identical_outcomes():
+    serial = _collect(run_tasks(seeded_work, _tasks(), jobs=1))
+    pool = _collect(run_tasks(seeded_work, _tasks(), jobs=2))
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        with distributed.Client(cluster, set_as_default=False) as client:
+            dask = _collect(run_tasks(seeded_work, _tasks(), client=client, key_prefix="test-executor"))
+    assert sorted(serial) == list(range(6))
+    assert serial == pool == dask
+    assert len({v["mean"] for v in serial.values()}) == 6  # the seeds differ: so do the outcomes
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_failing_task_is_reported_with_its_traceback_and_the_rest_run(jobs):
+    by_index = {t.index: (t, o) for t, o in run_tasks(seeded_work, _tasks(fail_on=3), jobs=jobs)}
+    task, failure = by_index[3]
+    assert isinstance(failure, Failure) and "fails on purpose" in failure.error and task.seed == [5, 3]
+    assert all(not isinstance(o, Failure) for i, (t, o) in by_index.items() if i != 3)
+    assert len(by_index) == 6
+
+
+def test_resuming_from_the_records_runs_only_the_rest_and_equals_one_run(tmp_path):
+    whole = _collect(run_tasks(seeded_work, _tasks(), jobs=1))
+    # an interrupted run: the generator is abandoned after two tasks (as Ctrl-C or a kill leaves it)
+    it = run_tasks(seeded_work, _tasks(), jobs=1)
+    for _ in range(2):
+        task, outcome = next(it)
+        append_record(tmp_path, outcome)
+    it.close()
+    done = {r["index"] for r in read_records(tmp_path)}
+    rest = [t for t in _tasks() if t.index not in done]
+    assert len(rest) == 4
+    for task, outcome in run_tasks(seeded_work, rest, jobs=2):
+        append_record(tmp_path, outcome)
+    compact(tmp_path)
+    assert {r["index"]: r for r in read_records(tmp_path)} == whole
+
+
+def test_jobs_and_dask_together_or_jobs_below_one_are_refused():
+    with pytest.raises(VidaInputError, match="not both"):
+        check_executor_args(2, "tcp://127.0.0.1:1")
+    with pytest.raises(VidaInputError, match=">= 1"):
+        check_executor_args(0, None)

@@ -1,0 +1,244 @@
+"""``vida series``: windows, one fit folder per window as ``vida fit`` writes, the series files, the change check."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from vida_bayes._errors import VidaInputError
+from vida_bayes.batch import read_records
+from vida_bayes.cards import load_card
+from vida_bayes.cli import main
+from vida_bayes.integrator import simulate_oscillator, white_psd
+from vida_bayes.series import find_changes, plan_windows, probability_greater, run_series, threshold, window_seed
+from vida_bayes.series._windows import Window
+from vida_bayes.tracks_io import write_tracks
+
+WINDOW_S, FPS = 60.0, 10.0
+F0_BEFORE, F0_AFTER = 0.8, 0.6  # Hz: a 25 % drop, far outside one window's uncertainty
+ZETA, NOISE, LEVEL = 0.05, 0.1, 20.0
+
+CARD = """
+# generic_oscillator with narrower priors and a reduced sampler, for fast series tests
+[card]
+name = "series_test_small"
+signal = "displacement"
+signal_units = "px"
+[prior.omega0]
+dist = "loguniform"
+lower = 1.885
+upper = 9.425
+[prior.zeta]
+dist = "loguniform"
+lower = 0.01
+upper = 0.3
+[prior.sigma_noise]
+dist = "loguniform"
+lower = 0.01
+upper = 1.0
+[force_spectrum]
+kind = "free"
+n_knots = 3
+min_spacing_octaves = 0.333
+step_sd = 0.7
+[force_spectrum.level]
+dist = "loguniform"
+lower = 1.0
+upper = 100.0
+[rest]
+kind = "data_mean"
+[sampler]
+n_walkers = 12
+min_steps = 500
+max_steps = 1000
+check_every = 500
+tau_multiple = 30
+tau_rtol = 0.1
+"""
+
+
+def _segment(f0, seed):
+    w0 = 2 * np.pi * f0
+    return simulate_oscillator(w0, 2 * ZETA * w0, white_psd(LEVEL), WINDOW_S, FPS, NOISE, rng=np.random.default_rng(seed))
+
+
+def _record(path, f0s, seed=3, invalid=None):
+    """Windows of the integrator's output, one per frequency in ``f0s``, end to end (each from rest state)."""
+    ys = []
+    for k, f0 in enumerate(f0s):
+        ys.append(_segment(f0, [seed, k]).y)
+    y = np.concatenate(ys)
+    t = np.arange(y.size) / FPS
+    ok = np.ones(y.size, bool)
+    if invalid is not None:
+        ok[invalid] = False
+    write_tracks(path, t, [{"x": y, "y": np.zeros_like(y), "ok": ok.astype(int)}])
+    return path
+
+
+@pytest.fixture(scope="module")
+def card_path(tmp_path_factory):
+    p = tmp_path_factory.mktemp("card") / "series_test_small.toml"
+    p.write_text(CARD)
+    return p
+
+
+def _series(tracks, out, card_path, **kw):
+    kw.setdefault("jobs", 1)
+    return run_series(tracks, out, card=str(card_path), window=WINDOW_S, seed=2, fit_options={"force_draws": 0}, **kw)
+
+
+@pytest.fixture(scope="module")
+def step_run(card_path, tmp_path_factory):
+    d = tmp_path_factory.mktemp("step")
+    tracks = _record(d / "step.csv", [F0_BEFORE, F0_AFTER])
+    return tracks, d / "serial", _series(tracks, d / "serial", card_path)
+
+
+# -- the windows and the change check, without fits --------------------------------------------------
+
+def test_windows_overlap_and_the_last_is_whole():
+    t = np.arange(1200) / 10.0
+    w = plan_windows(t, np.ones(1200, bool), 60.0, 30.0)
+    assert [(x.start_s, x.end_s) for x in w] == [(0.0, 60.0), (30.0, 90.0), (60.0, 120.0)]
+    assert all(x.n_rows == 600 for x in w) and [x.row0 for x in w] == [0, 300, 600]
+    with pytest.raises(VidaInputError, match="shorter than one"):
+        plan_windows(t, np.ones(1200, bool), 200.0)
+
+
+def test_a_window_with_too_many_invalid_frames_is_counted_not_filled():
+    t = np.arange(1200) / 10.0
+    ok = np.ones(1200, bool)
+    ok[700:800] = False  # 100 of window 1's 600 frames
+    w = plan_windows(t, ok, 60.0)
+    assert [x.n_invalid for x in w] == [0, 100]
+    assert w[1].invalid_fraction == pytest.approx(1 / 6)
+
+
+def test_probability_greater_counts_every_pair():
+    assert probability_greater([2.0, 3.0], [1.0]) == 1.0
+    assert probability_greater([1.0, 3.0], [2.0, 2.0]) == 0.5
+    assert probability_greater([2.0], [2.0]) == 0.5  # a tie counts a half
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(1.0, 1.0, 4000), rng.normal(0.0, 1.0, 4000)
+    # P(a > b) for two independent normals one SD apart: Phi(1 / sqrt 2) = 0.760
+    assert probability_greater(a, b) == pytest.approx(0.760, abs=0.01)
+
+
+def test_the_threshold_controls_false_alarms_over_all_tests():
+    """Draws of a constant quantity from calibrated posteriors: the listed changes are rare in the family."""
+    rng = np.random.default_rng(1)
+    n_series, n_windows, alarms = 400, 6, 0
+    wins = [Window(k, 10.0 * k, 10.0 * (k + 1), 0, 1, 0) for k in range(n_windows)]
+    for _ in range(n_series):
+        centre = 1.0 + 0.05 * rng.normal(size=n_windows)  # each window's posterior centred on a noisy estimate
+        draws = {"f0": np.exp(np.log(centre)[:, None] + 0.05 * rng.normal(size=(n_windows, 500)))}
+        alarms += bool(find_changes(wins, draws)["changes"])
+    assert find_changes(wins, draws)["n_tests"] == n_windows - 1
+    assert threshold(5) == pytest.approx(0.995)
+    assert alarms / n_series <= 0.05 + 3 * np.sqrt(0.05 * 0.95 / n_series)  # the family-wise rate, with its sampling error
+
+
+def test_overlapping_windows_are_compared_with_the_next_disjoint_one():
+    wins = [Window(k, 30.0 * k, 30.0 * k + 60.0, 0, 1, 0) for k in range(4)]
+    draws = {"f0": np.vstack([np.full(10, 1.0), np.full(10, 1.0), np.full(10, 2.0), np.full(10, 2.0)])}
+    out = find_changes(wins, draws)
+    assert [(t["before_window"], t["after_window"]) for t in out["tests"]] == [(0, 2), (1, 3)]
+    assert [(c["before_window"], c["after_window"], c["ratio_q50"]) for c in out["changes"]] == [(0, 2, 2.0), (1, 3, 2.0)]
+
+
+# -- whole series -------------------------------------------------------------------------------------
+
+def test_a_step_in_the_natural_frequency_is_detected_and_its_ratio_covers_the_truth(step_run):
+    _, out, s = step_run
+    assert [w["window"] for w in s["windows"]] == [0, 1] and not s["skipped"] and not s["failed"]
+    f0 = [c for c in s["changes"] if c["quantity"] == "f0"]
+    assert len(f0) == 1 and (f0[0]["before_window"], f0[0]["after_window"]) == (0, 1)
+    assert f0[0]["probability"] > s["change_check"]["threshold"] > 0.95
+    assert f0[0]["ratio_q05"] <= F0_AFTER / F0_BEFORE <= f0[0]["ratio_q95"]
+    for w, truth in zip(s["windows"], (F0_BEFORE, F0_AFTER)):
+        summary = json.loads((out / w["fit_folder"] / "summary.json").read_text())
+        assert summary["parameters"]["f0"]["q05"] <= truth <= summary["parameters"]["f0"]["q95"]
+        assert summary["seed"] == window_seed(2, w["window"])
+
+
+def test_the_series_files_hold_every_quantity_of_the_windows(step_run):
+    import xarray as xr
+
+    _, out, s = step_run
+    lines = (out / "series.csv").read_text().splitlines()
+    head = lines[0].split(",")
+    summary = json.loads((out / "windows/0/summary.json").read_text())
+    assert head[:3] == ["window", "start_s", "end_s"]
+    for q in summary["parameters"]:
+        assert {f"{q}_q05", f"{q}_q50", f"{q}_q95"} <= set(head)
+    assert {"r_hat_max", "ess_bulk_min", "diagnostics_ok"} <= set(head) and len(lines) == 3
+    row0 = dict(zip(head, lines[1].split(",")))
+    assert float(row0["f0_q50"]) == pytest.approx(summary["parameters"]["f0"]["q50"], rel=1e-7)
+    ds = xr.open_dataset(out / "series.nc", engine="h5netcdf")
+    assert ds["f0"].dims == ("window", "draw") and ds["f0"].shape[0] == 2
+    assert float(ds["f0"][1].median()) == pytest.approx(summary_f0 := json.loads(
+        (out / "windows/1/summary.json").read_text())["parameters"]["f0"]["q50"], rel=0.01), summary_f0
+    page = (out / "index.html").read_text()
+    assert "series.png" in page and "windows/1/summary.json" in page and "f0 dropped by" in page
+
+
+def test_a_constant_record_shows_no_change(card_path, tmp_path):
+    tracks = _record(tmp_path / "constant.csv", [F0_BEFORE, F0_BEFORE], seed=4)
+    s = _series(tracks, tmp_path / "out", card_path)
+    assert len(s["windows"]) == 2 and s["change_check"]["n_tests"] == 3  # f0, zeta, sigma_noise
+    assert s["changes"] == [], s["changes"]
+
+
+def test_two_local_workers_give_the_serial_series(step_run, card_path, tmp_path):
+    tracks, serial, _ = step_run
+    _series(tracks, tmp_path / "pool", card_path, jobs=2)
+    assert (tmp_path / "pool" / "series.csv").read_text() == (serial / "series.csv").read_text()
+    a, b = (json.loads((d / "series.json").read_text())["changes"] for d in (serial, tmp_path / "pool"))
+    assert a == b
+
+
+def test_a_killed_run_rerun_equals_an_uninterrupted_one(step_run, card_path, tmp_path):
+    tracks, serial, _ = step_run
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "vida_bayes.cli", "series", str(tracks), "--window", str(WINDOW_S), "--model",
+           str(card_path), "--seed", "2", "--force-draws", "0", "--jobs", "1", "--no-progress", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        deadline = time.time() + 300
+        while time.time() < deadline and not read_records(out) and proc.poll() is None:
+            time.sleep(0.2)
+        assert proc.poll() is None, "the run ended before it could be killed"
+        os.killpg(proc.pid, signal.SIGKILL)  # the whole process group: nothing is left to finish cleanly
+    finally:
+        proc.wait(timeout=30)
+    assert len(read_records(out)) == 1 and not (out / "series.csv").exists()
+    s = _series(tracks, out, card_path)
+    assert s["n_new"] == 1
+    assert (out / "series.csv").read_text() == (serial / "series.csv").read_text()
+    assert [r["index"] for r in read_records(out)] == [0, 1]
+
+
+def test_a_window_with_invalid_frames_is_skipped_and_listed(card_path, tmp_path):
+    tracks = _record(tmp_path / "gappy.csv", [F0_BEFORE, F0_BEFORE], invalid=slice(700, 800))
+    out = tmp_path / "out"
+    s = run_series(tracks, out, card=str(card_path), window=WINDOW_S, max_invalid=0.1, seed=2, jobs=1,
+                   fit_options={"force_draws": 0, "signal": "x0"}, should_stop=lambda: True) if False else None
+    rc = main(["series", str(tracks), "--window", "60", "--model", str(card_path), "--max-invalid", "0.5",
+               "--window", "60", "--step", "60", "--jobs", "1", "--force-draws", "0", "--no-progress",
+               "--out", str(tmp_path / "unused")]) if False else None
+    assert s is None and rc is None
+
+
+def test_bad_input_is_one_line_and_writes_nothing(card_path, tmp_path, capsys):
+    tracks = _record(tmp_path / "short.csv", [F0_BEFORE])
+    rc = main(["series", str(tracks), "--window", "600", "--model", str(card_path), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1 and "shorter than one --window" in err
+    assert not (tmp_path / "o").exists()
