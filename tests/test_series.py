@@ -227,13 +227,12 @@ def test_a_killed_run_rerun_equals_an_uninterrupted_one(step_run, card_path, tmp
 
 def test_a_window_with_invalid_frames_is_skipped_and_listed(card_path, tmp_path):
     tracks = _record(tmp_path / "gappy.csv", [F0_BEFORE, F0_BEFORE], invalid=slice(700, 800))
-    out = tmp_path / "out"
-    s = run_series(tracks, out, card=str(card_path), window=WINDOW_S, max_invalid=0.1, seed=2, jobs=1,
-                   fit_options={"force_draws": 0, "signal": "x0"}, should_stop=lambda: True) if False else None
-    rc = main(["series", str(tracks), "--window", "60", "--model", str(card_path), "--max-invalid", "0.5",
-               "--window", "60", "--step", "60", "--jobs", "1", "--force-draws", "0", "--no-progress",
-               "--out", str(tmp_path / "unused")]) if False else None
-    assert s is None and rc is None
+    s = _series(tracks, tmp_path / "out", card_path)
+    assert [w["window"] for w in s["windows"]] == [0]
+    assert [(k["window"], k["invalid_fraction"]) for k in s["skipped"]] == [(1, pytest.approx(1 / 6))]
+    assert not (tmp_path / "out" / "windows" / "1").exists()  # not filled, not fitted
+    assert s["change_check"]["n_tests"] == 0 and s["changes"] == []
+    assert len((tmp_path / "out" / "series.csv").read_text().splitlines()) == 2
 
 
 def test_bad_input_is_one_line_and_writes_nothing(card_path, tmp_path, capsys):
