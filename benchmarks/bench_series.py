@@ -1,0 +1,229 @@
+"""``vida series`` on long simulated records: recovery, change detection, false alarms, throughput, interruption.
+
+Parts (``--parts``, all by default), each on simulated records from the shipped cards:
+
+* ``wind`` — a tree record (``cantilever_tree``) whose mean wind steps from 4 to 7 m/s halfway
+  (two ``vida simulate`` records, 4 m/s then 7 m/s, end to end); windows of ``--window`` s. Reported:
+  how many windows' 90 % intervals of ``wind_mean_speed`` cover their truth, and the change
+  check's probability for the pair of windows across the step.
+* ``f0`` — a tree record whose natural frequency drops 5 % halfway (added mass): the change
+  check's probability and whether its 90 % ratio interval covers 0.95.
+* ``false_alarm`` — ``--seeds`` constant-wind records (6 m/s): the share with any change listed
+  (the family-wise false-alarm rate at the documented threshold).
+* ``throughput`` — the ``wind`` record's windows on 1 and 2 local workers and on a Dask
+  ``LocalCluster`` of 2 worker processes (started before the clock): wall times, the speed-up,
+  and whether the three ``series.csv`` are identical.
+* ``interrupt`` — a ``vida series`` process killed (SIGKILL) after its first finished window,
+  the same command rerun: whether ``series.csv`` equals the uninterrupted run's.
+
+Usage (an idle machine: the defaults are a 1-hour record at 30 fps, 10-minute windows)::
+
+    .venv/bin/python benchmarks/bench_series.py [--duration 3600] [--fps 30] [--window 600]
+        [--seeds 20] [--parts wind f0 false_alarm throughput interrupt] [--out reports/bench_series.md]
+
+The record is cut at half its duration, so ``--window`` should divide ``--duration / 2``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from vida_bayes.cards import load_card  # noqa: E402
+from vida_bayes.series import run_series  # noqa: E402
+from vida_bayes.simulate import simulate_card, write_simulation  # noqa: E402
+from vida_bayes.tracks_io import format_table, read_table  # noqa: E402
+
+CARD = ROOT / "models" / "cantilever_tree.toml"
+REST = "100"  # the card's [simulate] x_rest, px: passed as --rest as the card says
+
+
+def _card_with(folder: Path, name: str, **subs) -> Path:
+    """A copy of the tree card with ``key = value`` lines replaced (first match each)."""
+    text = CARD.read_text()
+    for key, value in subs.items():
+        text, n = re.subn(rf"^{key}\s*=\s*[0-9.eE+-]+", f"{key} = {value}", text, count=1, flags=re.M)
+        assert n == 1, key
+    path = folder / f"{name}.toml"
+    path.write_text(text)
+    return path
+
+
+def _half(folder: Path, card: Path, duration: float, fps: float, seed: int) -> dict:
+    rec, _ = simulate_card(str(card), duration, fps, seed)
+    out = folder / f"{card.stem}-{seed}"
+    write_simulation(rec, out, load_card(str(card)), seed)
+    return read_table(out / "tracks.csv")
+
+
+def two_halves(folder: Path, first: Path, second: Path, duration: float, fps: float, seed: int) -> Path:
+    """A record of ``duration`` s: ``first``'s simulation, then ``second``'s, end to end."""
+    a = _half(folder, first, duration / 2, fps, 2 * seed)
+    b = _half(folder, second, duration / 2, fps, 2 * seed + 1)
+    header = a.pop("__header__")
+    b.pop("__header__")
+    cols = {h: np.concatenate([a[h], b[h]]) for h in header}
+    cols["t"] = np.arange(len(cols["t"])) / fps
+    path = folder / f"record-{first.stem}-{second.stem}-{seed}.csv"
+    path.write_text(format_table(cols))
+    return path
+
+
+def _series(tracks, out, window, **kw):
+    return run_series(tracks, out, card=str(CARD), window=window, seed=0, fit_options={"rest": REST}, **kw)
+
+
+def part_wind(tmp, a):
+    slow, fast = _card_with(tmp, "wind4", mean_speed=4.0), _card_with(tmp, "wind7", mean_speed=7.0)
+    tracks = two_halves(tmp, slow, fast, a.duration, a.fps, 1)
+    t0 = time.perf_counter()
+    s = _series(tracks, tmp / "wind", a.window, jobs=a.jobs)
+    wall = time.perf_counter() - t0
+    half = a.duration / 2
+    rows, covered = [], 0
+    for w in s["windows"]:
+        truth = 4.0 if w["end_s"] <= half + 1e-9 else 7.0
+        p = json.loads((tmp / "wind" / w["fit_folder"] / "summary.json").read_text())["parameters"]["wind_mean_speed"]
+        ok = p["q05"] <= truth <= p["q95"]
+        covered += ok
+        rows.append(f"| {w['window']} | {w['start_s']:g}–{w['end_s']:g} | {truth:g} | {p['q05']:.3g} | {p['q50']:.3g} | "
+                    f"{p['q95']:.3g} | {'yes' if ok else 'no'} | {'yes' if w['diagnostics_ok'] else 'no'} |")
+    across = [t for t in s["change_check"]["tests"] if t["quantity"] == "wind_mean_speed"
+              and by_start(s, t["after_window"]) == half]
+    listed = [c for c in s["changes"] if c["quantity"] == "wind_mean_speed"]
+    lines = [f"Record {a.duration:g} s at {a.fps:g} fps, mean wind 4 → 7 m/s at {half:g} s, windows of {a.window:g} s "
+             f"({wall:.0f} s wall on {a.jobs} local workers).", "",
+             "| window | span (s) | true mean wind | q05 | q50 | q95 | covered | diagnostics ok |", "|---|---|---|---|---|---|---|---|",
+             *rows, "", f"Covered in {covered} of {len(s['windows'])} windows (criterion: ≥ 5 of 6)."]
+    if across:
+        t = across[0]
+        lines.append(f"Across the step (window {t['before_window']} → {t['after_window']}): P = {t['probability']:.4f}, "
+                     f"ratio {t['ratio_q50']:.3g} [{t['ratio_q05']:.3g}, {t['ratio_q95']:.3g}] (truth 1.75); "
+                     f"threshold {s['change_check']['threshold']:.4f}; listed: {bool(listed)}.")
+    lines.append(f"Changes listed: {json.dumps([(c['quantity'], c['before_window'], c['after_window']) for c in s['changes']])}")
+    return "\n".join(lines), tracks
+
+
+def by_start(s, window):
+    return next(w["start_s"] for w in s["windows"] if w["window"] == window)
+
+
+def part_f0(tmp, a):
+    before = _card_with(tmp, "tree_f0", mean_speed=6.0)
+    after = _card_with(tmp, "tree_f0_drop", omega0=6.2832 * 0.95)
+    tracks = two_halves(tmp, before, after, a.duration, a.fps, 2)
+    s = _series(tracks, tmp / "f0", a.window, jobs=a.jobs)
+    half = a.duration / 2
+    across = [t for t in s["change_check"]["tests"] if t["quantity"] == "f0" and by_start(s, t["after_window"]) == half]
+    if not across:
+        return "no f0 test across the step (a window skipped or failed)"
+    t = across[0]
+    return (f"f0 1 Hz → 0.95 Hz at {half:g} s: across the step P = {t['probability']:.4f} (threshold "
+            f"{s['change_check']['threshold']:.4f}), ratio {t['ratio_q50']:.4f} [{t['ratio_q05']:.4f}, {t['ratio_q95']:.4f}], "
+            f"covers 0.95: {t['ratio_q05'] <= 0.95 <= t['ratio_q95']}. Changes listed: "
+            f"{json.dumps([(c['quantity'], c['before_window'], c['after_window']) for c in s['changes']])}")
+
+
+def part_false_alarm(tmp, a):
+    card = _card_with(tmp, "wind6", mean_speed=6.0)
+    alarms, listed = 0, []
+    for seed in range(a.seeds):
+        tracks = two_halves(tmp, card, card, a.duration, a.fps, 100 + seed)
+        s = _series(tracks, tmp / f"const-{seed}", a.window, jobs=a.jobs)
+        alarms += bool(s["changes"])
+        listed += [(seed, c["quantity"], c["before_window"], c["after_window"], round(c["probability"], 5)) for c in s["changes"]]
+    return (f"{a.seeds} constant-wind records (6 m/s): {alarms} with a change listed "
+            f"(false-alarm rate {alarms / a.seeds:.3f}; the threshold bounds it by 0.05). Listed: {listed}")
+
+
+def part_throughput(tmp, a, tracks):
+    from dask.distributed import Client, LocalCluster
+
+    times = {}
+    for jobs in (1, 2):
+        t0 = time.perf_counter()
+        _series(tracks, tmp / f"tp-{jobs}", a.window, jobs=jobs)
+        times[f"{jobs} local worker(s)"] = time.perf_counter() - t0
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        with Client(cluster, set_as_default=False) as client:
+            t0 = time.perf_counter()
+            _series(tracks, tmp / "tp-dask", a.window, client=client)
+            times["Dask LocalCluster, 2 workers"] = time.perf_counter() - t0
+    csvs = [(tmp / d / "series.csv").read_text() for d in ("tp-1", "tp-2", "tp-dask")]
+    lines = ["| executor | wall (s) |", "|---|---|", *(f"| {k} | {v:.1f} |" for k, v in times.items()), "",
+             f"Speed-up 1 → 2 local workers: {times['1 local worker(s)'] / times['2 local worker(s)']:.2f}× (criterion ≥ 1.8×); "
+             f"1 → Dask 2 workers: {times['1 local worker(s)'] / times['Dask LocalCluster, 2 workers']:.2f}×. "
+             f"series.csv identical across the three: {len(set(csvs)) == 1}."]
+    return "\n".join(lines)
+
+
+def part_interrupt(tmp, a, tracks):
+    ref = tmp / "int-ref"
+    _series(tracks, ref, a.window, jobs=a.jobs)
+    out = tmp / "int-killed"
+    cmd = [sys.executable, "-m", "vida_bayes.cli", "series", str(tracks), "--window", str(a.window), "--model", str(CARD),
+           "--rest", REST, "--seed", "0", "--jobs", str(a.jobs), "--no-progress", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    from vida_bayes.batch import read_records
+
+    while proc.poll() is None and not read_records(out):
+        time.sleep(0.5)
+    n_before = len(read_records(out))
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    rc = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode
+    same = (out / "series.csv").read_text() == (ref / "series.csv").read_text()
+    return (f"Killed (SIGKILL, whole process group) with {n_before} window(s) recorded; the rerun exited {rc} and fitted "
+            f"the rest; series.csv equals the uninterrupted run's: {same}.")
+
+
+def main(argv=None):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--duration", type=float, default=3600.0)
+    p.add_argument("--fps", type=float, default=30.0)
+    p.add_argument("--window", type=float, default=600.0)
+    p.add_argument("--seeds", type=int, default=20)
+    p.add_argument("--jobs", type=int, default=2)
+    p.add_argument("--parts", nargs="+", default=["wind", "f0", "false_alarm", "throughput", "interrupt"])
+    p.add_argument("--out", default=str(ROOT / "reports" / "bench_series.md"))
+    a = p.parse_args(argv)
+    sections = [f"# vida series benchmark\n\n`{' '.join(['benchmarks/bench_series.py', *(argv or sys.argv[1:])])}` "
+                f"on {os.cpu_count()} cores, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.\n"]
+    with tempfile.TemporaryDirectory(prefix="bench_series_") as d:
+        tmp = Path(d)
+        tracks = None
+        if "wind" in a.parts or "throughput" in a.parts or "interrupt" in a.parts:
+            text, tracks = part_wind(tmp, a) if "wind" in a.parts else (None, two_halves(
+                tmp, _card_with(tmp, "wind4", mean_speed=4.0), _card_with(tmp, "wind7", mean_speed=7.0), a.duration, a.fps, 1))
+            if text:
+                sections.append("## Wind step\n\n" + text)
+        if "f0" in a.parts:
+            sections.append("## Natural frequency drop\n\n" + part_f0(tmp, a))
+        if "false_alarm" in a.parts:
+            sections.append("## False alarms\n\n" + part_false_alarm(tmp, a))
+        if "throughput" in a.parts:
+            sections.append("## Throughput\n\n" + part_throughput(tmp, a, tracks))
+        if "interrupt" in a.parts:
+            sections.append("## Interruption\n\n" + part_interrupt(tmp, a, tracks))
+    not_run = [x for x in ("wind", "f0", "false_alarm", "throughput", "interrupt") if x not in a.parts]
+    if not_run:
+        sections.append("Not run: " + ", ".join(not_run) + ".")
+    Path(a.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(a.out).write_text("\n\n".join(sections) + "\n")
+    print("\n\n".join(sections))
+
+
+if __name__ == "__main__":
+    main()
