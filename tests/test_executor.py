@@ -68,3 +68,32 @@ def test_jobs_and_dask_together_or_jobs_below_one_are_refused():
         check_executor_args(2, "tcp://127.0.0.1:1")
     with pytest.raises(VidaInputError, match=">= 1"):
         check_executor_args(0, None)
+
+
+def test_vida_fit_over_a_folder_writes_the_single_fits_and_an_index(tmp_path, capsys):
+    """Two tracks files in a folder, on two workers: each folder is what ``vida fit FILE`` writes alone."""
+    import json
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_series import CARD, F0_BEFORE, F0_AFTER, _record
+
+    from vida_bayes.cli import main
+
+    card = tmp_path / "card.toml"
+    card.write_text(CARD)
+    (tmp_path / "records").mkdir()
+    _record(tmp_path / "records" / "a.csv", [F0_BEFORE])
+    _record(tmp_path / "records" / "b.csv", [F0_AFTER])
+    common = ["--model", str(card), "--force-draws", "0", "--no-progress"]
+    assert main(["fit", str(tmp_path / "records"), *common, "--jobs", "2", "--out", str(tmp_path / "batch")]) == 0
+    assert main(["fit", str(tmp_path / "records" / "b.csv"), *common, "--out", str(tmp_path / "single")]) == 0
+    capsys.readouterr()
+    lines = (tmp_path / "batch" / "index.csv").read_text().splitlines()
+    assert [ln.split(",")[:3] for ln in lines[1:]] == [["a.csv", "a", "ok"], ["b.csv", "b", "ok"]]
+    batch, single = (json.loads((d / "summary.json").read_text()) for d in (tmp_path / "batch" / "b", tmp_path / "single"))
+    assert batch["parameters"] == single["parameters"]
+    # a rerun has nothing left to do
+    assert main(["fit", str(tmp_path / "records"), *common, "--out", str(tmp_path / "batch")]) == 0
+    assert "(0 now)" in capsys.readouterr().out

@@ -23,8 +23,9 @@ def register(sub) -> None:
         "draws of the force u(t). Writes posterior.nc, summary.json, force_draws.nc and the paper's "
         "spectrum/force tables under --out.",
     )
-    p.add_argument("tracks", help="tracks CSV (columns t, x0, y0, ok0, ...; see the README)")
-    p.add_argument("--out", required=True, help="fit folder to write")
+    p.add_argument("tracks", nargs="+", help="tracks CSV (columns t, x0, y0, ok0, ...; see the README); several files or a "
+                   "folder of them fit each into OUT/<name>/ with an index (OUT/index.csv)")
+    p.add_argument("--out", required=True, help="fit folder to write (several files: the folder of their fit folders)")
     p.add_argument("--signal", help="column to fit (default: angle if present, else x0)")
     p.add_argument("--model", default="generic_oscillator", help="model card: a name in models/ or a TOML path")
     p.add_argument("--method", default="bayes", choices=["bayes", "paper"], help="estimator (default: bayes)")
@@ -35,6 +36,9 @@ def register(sub) -> None:
     p.add_argument("--reference-wind", help="MEAN,SD in m/s: a measured mean wind speed (wind cards) that narrows kappa")
     p.add_argument("--f0-range", help="LOW,HIGH in Hz: replace the card's prior on f0 by log-uniform over it")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--jobs", type=int, default=None, help="several files: local worker processes (default: the cores available)")
+    g.add_argument("--dask", metavar="ADDRESS", default=None, help="several files: run on an existing Dask cluster")
     p.set_defaults(func=run)
 
 
@@ -49,8 +53,12 @@ def run(args) -> int:
         preload()  # Ctrl-C then never lands inside an import the sampler would make
     f0_range = _pair(args.f0_range, "--f0-range") if args.f0_range else None
     reference = _pair(args.reference_wind, "--reference-wind") if args.reference_wind else None
+    from pathlib import Path
+
+    if len(args.tracks) > 1 or Path(args.tracks[0]).is_dir():
+        return _run_batch(args, card, f0_range, reference)
     result, summary = fit_tracks(
-        args.tracks,
+        args.tracks[0],
         out=args.out,
         card=card,
         signal=args.signal,
@@ -67,6 +75,24 @@ def run(args) -> int:
     print(format_summary(summary))
     print(f"wrote {args.out}/summary.json")
     return 0
+
+
+def _run_batch(args, card, f0_range, reference) -> int:
+    from ..fit_batch import fit_batch
+
+    if args.force_draws < 0:
+        raise VidaInputError("--force-draws must be >= 0")
+    options = {"signal": args.signal, "method": args.method, "fps": args.fps,
+               "force_draws": args.force_draws if args.method == "bayes" else 0, "rest": args.rest,
+               "f0_range": f0_range, "reference_wind": reference}
+    index = fit_batch(args.tracks, args.out, card=card, seed=args.seed,
+                      fit_options={k: v for k, v in options.items() if v is not None},
+                      jobs=args.jobs, dask=args.dask, command=args._argv)
+    print(f"vida fit: {len(index['fits'])} files fitted ({index['n_new']} now), {len(index['failed'])} failed")
+    for f in index["failed"]:
+        print(f"  failed: {f['file']} (seed {f['seed']}): {' '.join(f['error'])}")
+    print(f"wrote {args.out}/index.csv and {args.out}/index.json")
+    return 1 if index["failed"] else 0
 
 
 def format_summary(summary: dict) -> str:
