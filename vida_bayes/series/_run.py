@@ -128,6 +128,8 @@ def run_series(tracks, out, *, card="generic_oscillator", window: float, step: f
     if not (0 <= max_invalid < 1):
         raise VidaInputError(f"--max-invalid must be in [0, 1), got {max_invalid}")
     check_executor_args(jobs, dask, client)
+    if reports and fit_options.get("force_draws", 200) == 0:
+        raise VidaInputError("--reports draws each window's force: give --force-draws > 0")
     sig = read_signal(tracks, column=fit_options.get("signal"), fps=fit_options.get("fps"))
     plan = plan_windows(sig.t_all, sig.ok_all, window, step)
     check_record(card, plan[0].n_rows, sig.dt)
