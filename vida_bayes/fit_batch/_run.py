@@ -23,6 +23,7 @@ from .._io import sha256_file, write_json_atomic, write_text_atomic
 from ..batch import Failure, Task, append_record, check_executor_args, compact, connect_dask, default_jobs, describe, read_records, run_tasks
 from ..cards import Card, load_card
 from ..fit.api import fit_tracks
+from ..tracks_io import read_signal
 
 FORMAT_VERSION = 1
 
@@ -77,6 +78,8 @@ def fit_batch(tracks, out, *, card="generic_oscillator", seed: int = 0, fit_opti
     fit_options = dict(fit_options or {})
     check_executor_args(jobs, dask, client)
     files = tracks_files(tracks)
+    for f in files:  # a bad file stops the batch before anything is written, as it would stop `vida fit`
+        read_signal(f, column=fit_options.get("signal"), fps=fit_options.get("fps"))
     out = Path(out)
     cfg = {"format_version": FORMAT_VERSION, "files": [[f.name, sha256_file(f)] for f in files], "card": card.name,
            "card_sha256": hashlib.sha256(json.dumps(card.raw, sort_keys=True, default=str).encode()).hexdigest(),
