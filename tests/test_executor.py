@@ -97,3 +97,15 @@ def test_vida_fit_over_a_folder_writes_the_single_fits_and_an_index(tmp_path, ca
     # a rerun has nothing left to do
     assert main(["fit", str(tmp_path / "records"), *common, "--out", str(tmp_path / "batch")]) == 0
     assert "(0 now)" in capsys.readouterr().out
+
+
+def test_vida_fit_over_files_with_a_bad_one_is_refused_before_any_fit(tmp_path, capsys):
+    from vida_bayes.cli import main
+
+    (tmp_path / "records").mkdir()
+    (tmp_path / "records" / "good.csv").write_text("t,x0,y0,ok0\n" + "".join(f"{k / 10},{np.sin(k)},0,1\n" for k in range(200)))
+    (tmp_path / "records" / "bad.csv").write_text("t,x0\n0,1\n0.1,oops\n")
+    rc = main(["fit", str(tmp_path / "records"), "--out", str(tmp_path / "batch")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1 and "bad.csv" in err and "not a number" in err
+    assert not (tmp_path / "batch").exists()
