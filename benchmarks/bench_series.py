@@ -81,8 +81,13 @@ def two_halves(folder: Path, first: Path, second: Path, duration: float, fps: fl
     return path
 
 
+#: The card the records are fitted with (``--fit-model``; the records are always simulated from the tree card).
+FIT_MODEL = {"card": str(CARD)}
+
+
 def _series(tracks, out, window, **kw):
-    return run_series(tracks, out, card=str(CARD), window=window, seed=0, fit_options={"rest": REST}, **kw)
+    opts = {"rest": REST} if FIT_MODEL["card"] == str(CARD) else {}
+    return run_series(tracks, out, card=FIT_MODEL["card"], window=window, seed=0, fit_options=opts, **kw)
 
 
 def part_wind(tmp, a):
@@ -173,8 +178,9 @@ def part_interrupt(tmp, a, tracks):
     ref = tmp / "int-ref"
     _series(tracks, ref, a.window, jobs=a.jobs)
     out = tmp / "int-killed"
-    cmd = [sys.executable, "-m", "vida_bayes.cli", "series", str(tracks), "--window", str(a.window), "--model", str(CARD),
-           "--rest", REST, "--seed", "0", "--jobs", str(a.jobs), "--no-progress", "--out", str(out)]
+    rest = ["--rest", REST] if FIT_MODEL["card"] == str(CARD) else []
+    cmd = [sys.executable, "-m", "vida_bayes.cli", "series", str(tracks), "--window", str(a.window), "--model", FIT_MODEL["card"],
+           *rest, "--seed", "0", "--jobs", str(a.jobs), "--no-progress", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     from vida_bayes.batch import read_records
 
@@ -197,10 +203,14 @@ def main(argv=None):
     p.add_argument("--seeds", type=int, default=20)
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--parts", nargs="+", default=["wind", "f0", "false_alarm", "throughput", "interrupt"])
+    p.add_argument("--fit-model", default=str(CARD),
+                   help="card the windows are fitted with (default the tree card; a lighter one for throughput alone)")
     p.add_argument("--out", default=str(ROOT / "reports" / "bench_series.md"))
     a = p.parse_args(argv)
+    FIT_MODEL["card"] = a.fit_model
     sections = [f"# vida series benchmark\n\n`{' '.join(['benchmarks/bench_series.py', *(argv or sys.argv[1:])])}` "
-                f"on {os.cpu_count()} cores, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.\n"]
+                f"on {os.cpu_count()} cores, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; windows fitted with "
+                f"{Path(a.fit_model).name}.\n"]
     with tempfile.TemporaryDirectory(prefix="bench_series_") as d:
         tmp = Path(d)
         tracks = None
