@@ -187,7 +187,10 @@ def part_interrupt(tmp, a, tracks):
     while proc.poll() is None and not read_records(out):
         time.sleep(0.5)
     n_before = len(read_records(out))
-    os.killpg(proc.pid, signal.SIGKILL)
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except ProcessLookupError:  # it had ended already (then the comparison below says so)
+        pass
     proc.wait()
     rc = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL).returncode
     same = (out / "series.csv").read_text() == (ref / "series.csv").read_text()
