@@ -39,6 +39,7 @@ STAGES = (
     "vida_bayes.synthesis._cli",
     "vida_bayes.export._cli",
     "vida_bayes.calibration._cli",
+    "vida_bayes.series._cli",
     "vida_bayes.demo._cli",
     "vida_bayes.cards_cli",
 )

@@ -49,8 +49,10 @@ def register(sub) -> None:
         "draws of the force u(t). Writes posterior.nc, summary.json, force_draws.nc and the paper's "
         "spectrum/force tables under --out.",
     )
-    p.add_argument("tracks", type=A.path, help="tracks CSV (columns t, x0, y0, ok0, ...; see the README)")
-    p.add_argument("--out", type=A.path, required=True, help="fit folder to write (replaced whole if it holds an earlier output)")
+    p.add_argument("tracks", nargs="+", type=A.path, help="tracks CSV (columns t, x0, y0, ok0, ...; see the README); several "
+                   "files or a folder of them fit each into OUT/<name>/ with an index (OUT/index.csv)")
+    p.add_argument("--out", type=A.path, required=True, help="fit folder to write (replaced whole if it holds an earlier output; "
+                   "several files: the folder of their fit folders)")
     p.add_argument("--signal", type=A.name, help="column to fit (default: angle if present, else x0)")
     p.add_argument("--model", type=A.path, default="generic_oscillator", help="model card: a name in models/ or a TOML path")
     p.add_argument("--method", default="bayes", choices=["bayes", "paper"], help="estimator (default: bayes)")
@@ -63,12 +65,18 @@ def register(sub) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="change a card key, dotted (repeatable), e.g. --set phenomenon.branch_length_px=600")
     p.add_argument("--no-progress", action="store_true", help="no progress bar or progress lines")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--jobs", type=A.positive_int, default=None, help="several files: local worker processes (default: the cores available)")
+    g.add_argument("--dask", metavar="ADDRESS", type=A.name, default=None, help="several files: run on an existing Dask cluster")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     from .._outputs import check_output_folder, output_lock
 
+    if len(args.tracks) > 1 or Path(args.tracks[0]).is_dir():
+        return _run_batch(args)
+    args.tracks = args.tracks[0]
     check_tracks_path(args.tracks)
     check_output_folder(args.out, inputs=[args.tracks, args.model])
     f0_range = _pair(args.f0_range, "--f0-range") if args.f0_range else None
@@ -104,6 +112,40 @@ def run(args) -> int:
     print(format_summary(summary))
     print(f"wrote {args.out}/summary.json")
     return 0
+
+
+def _run_batch(args) -> int:
+    """Several tracks files (or a folder of them): one fit folder each under ``--out``, and an index."""
+    from .._outputs import output_lock
+
+    if args.force_draws < 0:
+        raise VidaInputError("--force-draws must be >= 0")
+    f0_range = _pair(args.f0_range, "--f0-range") if args.f0_range else None
+    if f0_range is not None and not 0 < f0_range[0] < f0_range[1]:
+        raise VidaInputError(f"--f0-range: need 0 < LOW < HIGH (Hz), got {args.f0_range!r}")
+    reference = _pair(args.reference_wind, "--reference-wind") if args.reference_wind else None
+    if args.rest is not None:
+        _numbers(args.rest, "--rest", counts=(1, 2), what="X or X,SD")
+    with output_lock(args.out):  # one batch per --out at a time
+        from ..card_set import load_card_with, parse_assignments
+        from ..fit_batch import fit_batch
+
+        card = load_card_with(args.model, parse_assignments(args.set))  # card errors before any work
+        return _fit_batch(fit_batch, args, card, f0_range, reference)
+
+
+def _fit_batch(fit_batch, args, card, f0_range, reference) -> int:
+    options = {"signal": args.signal, "method": args.method, "fps": args.fps,
+               "force_draws": args.force_draws if args.method == "bayes" else 0, "rest": args.rest,
+               "f0_range": f0_range, "reference_wind": reference}
+    index = fit_batch(args.tracks, args.out, card=card, seed=args.seed,
+                      fit_options={k: v for k, v in options.items() if v is not None},
+                      jobs=args.jobs, dask=args.dask, command=args._argv)
+    print(f"vida fit: {len(index['fits'])} files fitted ({index['n_new']} now), {len(index['failed'])} failed")
+    for f in index["failed"]:
+        print(f"  failed: {f['file']} (seed {f['seed']}): {' '.join(f['error'])}")
+    print(f"wrote {args.out}/index.csv and {args.out}/index.json")
+    return 1 if index["failed"] else 0
 
 
 def format_summary(summary: dict) -> str:

@@ -1,0 +1,111 @@
+"""The batch executor: the same outcomes serially, on local processes and on Dask; failures; resuming."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vida_bayes._errors import VidaInputError
+from vida_bayes.batch import Failure, Task, append_record, check_executor_args, compact, read_records, run_tasks
+
+
+def seeded_work(index: int, seed: int, fail_on: int = -1) -> dict:
+    """A pure task: what it returns depends only on its seed (and it fails on request)."""
+    if index == fail_on:
+        raise ValueError(f"task {index} fails on purpose")
+    rng = np.random.default_rng(np.random.SeedSequence([seed, index]))
+    x = rng.normal(size=2000)
+    return {"index": index, "mean": float(x.mean()), "q90": float(np.quantile(x, 0.9))}
+
+
+def _tasks(n=6, seed=5, fail_on=-1):
+    return [Task(i, [seed, i], (i, seed, fail_on)) for i in range(n)]
+
+
+def _collect(it) -> dict:
+    return {t.index: (o if not isinstance(o, Failure) else "failed") for t, o in it}
+
+
+def test_serial_two_processes_and_dask_give_identical_outcomes():
+    serial = _collect(run_tasks(seeded_work, _tasks(), jobs=1))
+    pool = _collect(run_tasks(seeded_work, _tasks(), jobs=2))
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None) as cluster:
+        with distributed.Client(cluster, set_as_default=False) as client:
+            dask = _collect(run_tasks(seeded_work, _tasks(), client=client, key_prefix="test-executor"))
+    assert sorted(serial) == list(range(6))
+    assert serial == pool == dask
+    assert len({v["mean"] for v in serial.values()}) == 6  # the seeds differ: so do the outcomes
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_failing_task_is_reported_with_its_traceback_and_the_rest_run(jobs):
+    by_index = {t.index: (t, o) for t, o in run_tasks(seeded_work, _tasks(fail_on=3), jobs=jobs)}
+    task, failure = by_index[3]
+    assert isinstance(failure, Failure) and "fails on purpose" in failure.error and task.seed == [5, 3]
+    assert all(not isinstance(o, Failure) for i, (t, o) in by_index.items() if i != 3)
+    assert len(by_index) == 6
+
+
+def test_resuming_from_the_records_runs_only_the_rest_and_equals_one_run(tmp_path):
+    whole = _collect(run_tasks(seeded_work, _tasks(), jobs=1))
+    # an interrupted run: the generator is abandoned after two tasks (as Ctrl-C or a kill leaves it)
+    it = run_tasks(seeded_work, _tasks(), jobs=1)
+    for _ in range(2):
+        task, outcome = next(it)
+        append_record(tmp_path, outcome)
+    it.close()
+    done = {r["index"] for r in read_records(tmp_path)}
+    rest = [t for t in _tasks() if t.index not in done]
+    assert len(rest) == 4
+    for task, outcome in run_tasks(seeded_work, rest, jobs=2):
+        append_record(tmp_path, outcome)
+    compact(tmp_path)
+    assert {r["index"]: r for r in read_records(tmp_path)} == whole
+
+
+def test_jobs_and_dask_together_or_jobs_below_one_are_refused():
+    with pytest.raises(VidaInputError, match="not both"):
+        check_executor_args(2, "tcp://127.0.0.1:1")
+    with pytest.raises(VidaInputError, match=">= 1"):
+        check_executor_args(0, None)
+
+
+def test_vida_fit_over_a_folder_writes_the_single_fits_and_an_index(tmp_path, capsys):
+    """Two tracks files in a folder, on two workers: each folder is what ``vida fit FILE`` writes alone."""
+    import json
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_series import CARD, F0_BEFORE, F0_AFTER, _record
+
+    from vida_bayes.cli import main
+
+    card = tmp_path / "card.toml"
+    card.write_text(CARD)
+    (tmp_path / "records").mkdir()
+    _record(tmp_path / "records" / "a.csv", [F0_BEFORE])
+    _record(tmp_path / "records" / "b.csv", [F0_AFTER])
+    common = ["--model", str(card), "--force-draws", "0", "--no-progress"]
+    assert main(["fit", str(tmp_path / "records"), *common, "--jobs", "2", "--out", str(tmp_path / "batch")]) == 0
+    assert main(["fit", str(tmp_path / "records" / "b.csv"), *common, "--out", str(tmp_path / "single")]) == 0
+    capsys.readouterr()
+    lines = (tmp_path / "batch" / "index.csv").read_text().splitlines()
+    assert [ln.split(",")[:3] for ln in lines[1:]] == [["a.csv", "a", "ok"], ["b.csv", "b", "ok"]]
+    batch, single = (json.loads((d / "summary.json").read_text()) for d in (tmp_path / "batch" / "b", tmp_path / "single"))
+    assert batch["parameters"] == single["parameters"]
+    # a rerun has nothing left to do
+    assert main(["fit", str(tmp_path / "records"), *common, "--out", str(tmp_path / "batch")]) == 0
+    assert "(0 now)" in capsys.readouterr().out
+
+
+def test_vida_fit_over_files_with_a_bad_one_is_refused_before_any_fit(tmp_path, capsys):
+    from vida_bayes.cli import main
+
+    (tmp_path / "records").mkdir()
+    (tmp_path / "records" / "good.csv").write_text("t,x0,y0,ok0\n" + "".join(f"{k / 10},{np.sin(k)},0,1\n" for k in range(200)))
+    (tmp_path / "records" / "bad.csv").write_text("t,x0\n0,1\n0.1,oops\n")
+    rc = main(["fit", str(tmp_path / "records"), "--out", str(tmp_path / "batch")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1 and "bad.csv" in err and "not a number" in err
+    assert not (tmp_path / "batch").exists()
