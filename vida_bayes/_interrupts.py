@@ -6,10 +6,10 @@ that unsafe:
 
 * an import of a C extension, where CPython turns the interrupt into an
   ``ImportError`` ("PyCapsule_Import could not import module ...").  The
-  optional-import fallbacks of xarray and pandas then swallow it (measured: a
-  ``vida calibrate`` that ignored ``kill`` and ran to the end), or it leaves a
-  half-initialised module behind (a later ``import matplotlib.pyplot`` failed
-  with ``KeyError: 'Axes:kwdoc'``, a traceback instead of the report);
+  optional-import fallbacks of xarray and pandas then swallow it (a
+  ``vida calibrate`` would ignore ``kill`` and run to the end), or it leaves a
+  half-initialised module behind (a later ``import matplotlib.pyplot`` then
+  fails, a traceback instead of the report);
 * emcee's likelihood wrapper, which prints the walkers and a traceback for
   any exception; :func:`vida_bayes.fit.sampler.run_emcee` holds the signals
   during a step for that reason.

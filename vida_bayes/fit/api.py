@@ -14,8 +14,9 @@ from ..cards import Card, load_card
 from ..priors import Prior
 from ..tracks_io import read_signal
 from . import results as R
+from .criticism import criticise_fit
 from .force import force_draws as _force_draws
-from .run import FitResult, RestSpec, fit_signal
+from .run import FitResult, RestSpec, check_record, fit_signal
 
 
 def _with_f0_range(card: Card, f0_range) -> Card:
@@ -52,8 +53,24 @@ def write_fit_folder(result: FitResult, out, signal=None, n_force_draws: int = 2
     (:func:`vida_bayes._outputs.staged_output_dir`): no file of an earlier fit in
     ``out`` survives, and a reader never sees a mixture of two fits.
     """
-    model, paper = result.model, result.paper
+    model = result.model
     t = signal.t if signal is not None else np.arange(model.n) * model.dt
+    summary = summary_header(result, signal, t, command=command, seed=seed, fps_override=fps_override)
+    spec_csv, force_csv = R.paper_tables(result.paper, t)
+    with staged_output_dir(out) as stage:
+        write_text_atomic(stage / "paper_spectrum.csv", spec_csv)
+        write_text_atomic(stage / "paper_force.csv", force_csv)
+        if result.method == "paper":
+            summary["parameters"] = R.paper_parameters(result.paper)
+        else:
+            _write_posterior_files(result, stage, summary, t, n_force_draws, seed)
+        write_json_atomic(stage / "summary.json", summary)
+    return summary
+
+
+def summary_header(result: FitResult, signal, t, command=None, seed=0, fps_override=None) -> dict:
+    """``summary.json``'s description of the fit: method, card, input record, paper estimate, provenance."""
+    model, paper = result.model, result.paper
     summary = {
         "format_version": R.FORMAT_VERSION,
         "tool": "vida_bayes",
@@ -92,45 +109,39 @@ def write_fit_folder(result: FitResult, out, signal=None, n_force_draws: int = 2
             f"{signal.n_invalid} of {signal.n_rows} rows are flagged invalid; the fit uses the longest valid run, "
             f"rows {signal.segment[0]}..{signal.segment[1] - 1}"
         )
-    spec_csv, force_csv = R.paper_tables(paper, t)
-    with staged_output_dir(out) as stage:
-        write_text_atomic(stage / "paper_spectrum.csv", spec_csv)
-        write_text_atomic(stage / "paper_force.csv", force_csv)
-        if result.method == "paper":
-            summary["parameters"] = R.paper_parameters(paper)
-        else:
-            idata = R.to_inference_data(result, t=t, attrs={"signal_column": summary["input"]["signal"] or ""})
-            params = R.summarize_posterior(idata, list(R.SCALARS) + R.extra_names(model))
-            summary["parameters"] = params
-            lp = np.asarray(idata.posterior["log_force_psd"].values).reshape(-1, model.n_knots)
-            summary["force_spectrum"] = {
-                "knots_hz": model.knots_hz.tolist(),
-                "log_psd_q05": np.percentile(lp, 5, axis=0).tolist(),
-                "log_psd_q50": np.percentile(lp, 50, axis=0).tolist(),
-                "log_psd_q95": np.percentile(lp, 95, axis=0).tolist(),
-            }
-            summary["comparison"] = R.comparison(params, paper)
-            summary["sampler"] = R.sampler_summary(result)
-            summary["warnings"] += R.diagnostic_warnings(params) + R.prior_dominance_warnings(result, params)
-            # model criticism (issue 28): the posterior predictive check of the periodogram, fit.criticism
-            from .criticism import criticise_fit
-
-            criticism = criticise_fit(result)
-            summary["criticism"] = criticism.as_dict()
-            if criticism.warning:
-                summary["warnings"].append(criticism.warning)
-            with atomic_path(stage / "posterior.nc") as tmp:
-                idata.to_netcdf(str(tmp))
-            phen = model.card.phenomenon  # the bound one is model.phenomenon (NoPhenomenon for a plain card)
-            n_draws = max(n_force_draws, 200 if phen is not None else 0)
-            if n_draws > 0:
-                idx, theta, force = write_force_draws(result, stage / "force_draws.nc", n_draws, t, seed)
-                summary["force_draws"] = {"file": "force_draws.nc", "n_draws": int(n_draws), "units": "signal/s^2"}
-            if phen is not None:
-                summary["phenomenon"], extra = write_phenomenon(result, stage / "phenomenon.nc", idx, theta, force, t, seed)
-                params.update(extra)
-        write_json_atomic(stage / "summary.json", summary)
     return summary
+
+
+def _write_posterior_files(result: FitResult, stage: Path, summary: dict, t, n_force_draws: int, seed: int) -> None:
+    """The Bayesian fit's files (posterior, force and phenomenon draws) and its part of ``summary``."""
+    model = result.model
+    idata = R.to_inference_data(result, t=t, attrs={"signal_column": summary["input"]["signal"] or ""})
+    params = R.summarize_posterior(idata, list(R.SCALARS) + R.extra_names(model))
+    summary["parameters"] = params
+    lp = np.asarray(idata.posterior["log_force_psd"].values).reshape(-1, model.n_knots)
+    summary["force_spectrum"] = {
+        "knots_hz": model.knots_hz.tolist(),
+        "log_psd_q05": np.percentile(lp, 5, axis=0).tolist(),
+        "log_psd_q50": np.percentile(lp, 50, axis=0).tolist(),
+        "log_psd_q95": np.percentile(lp, 95, axis=0).tolist(),
+    }
+    summary["comparison"] = R.comparison(params, result.paper)
+    summary["sampler"] = R.sampler_summary(result)
+    summary["warnings"] += R.diagnostic_warnings(params) + R.prior_dominance_warnings(result, params)
+    criticism = criticise_fit(result)
+    summary["criticism"] = criticism.as_dict()
+    if criticism.warning:
+        summary["warnings"].append(criticism.warning)
+    with atomic_path(stage / "posterior.nc") as tmp:
+        idata.to_netcdf(str(tmp))
+    phen = model.card.phenomenon  # the bound one is model.phenomenon (NoPhenomenon for a plain card)
+    n_draws = max(n_force_draws, 200 if phen is not None else 0)
+    if n_draws > 0:
+        idx, theta, force = write_force_draws(result, stage / "force_draws.nc", n_draws, t, seed)
+        summary["force_draws"] = {"file": "force_draws.nc", "n_draws": int(n_draws), "units": "signal/s^2"}
+    if phen is not None:
+        summary["phenomenon"], extra = write_phenomenon(result, stage / "phenomenon.nc", idx, theta, force, t, seed)
+        params.update(extra)
 
 
 def select_draws(result: FitResult, n: int, rng) -> np.ndarray:
@@ -253,8 +264,6 @@ def _fit_locked(tracks, out, card, signal, method, fps, seed, force_draws, rest,
         card_obj = _with_f0_range(card_obj, f0_range)
     sig = read_signal(tracks, column=signal, fps=fps)
     if f0_range is not None:  # the range asked for is used as given: a record too short for it is refused
-        from .run import check_record
-
         check_record(card_obj, len(sig.y), sig.dt)
     rest_spec = parse_rest(rest) if isinstance(rest, str) or rest is None else rest
     if force_draws < 0:

@@ -221,10 +221,10 @@ class FloorCoordinates:
     included) can explain.  With a log-uniform prior on the noise this makes
     an L-shaped ridge in ``(ln sigma_noise, k_top)``: walkers in its far arm
     (the noise well below the floor, the top knot carrying it) are reached and
-    left only through its corner.  Measured on a white-force record (f0
-    1.2 Hz, sigma_noise 0.05 px, generic card) the arm holds 17 % of the
-    posterior and reaches the prior's bound; differential evolution alone left
-    walkers unmoved for 300-480 steps there.
+    left only through its corner.  On a white-force record with little noise
+    the arm can hold a sizeable share of the posterior and reach the prior's
+    bound, and differential evolution alone leaves walkers there unmoved for
+    hundreds of steps.
 
     The sampler therefore works in ``z``: ``theta`` with ``ln sigma_noise``
     replaced by the split ``l = ln(A / B)`` and ``k_top`` by the floor's level

@@ -44,8 +44,8 @@ CURVATURE_MAX_RATIO = 4.0
 #: The sandwich map leaves alone a direction where the draws' variance exceeds the mode's Gaussian's by
 #: more than this factor (:func:`informed_spread`): there the posterior is not in the asymptotic regime
 #: the Godambe correction assumes, and a precision increase sized for the mode's curvature narrows a
-#: wide posterior far more than the at most 2x in sd it allows for a Gaussian one (measured on a roll
-#: record: a resonance frequency's interval 0.90-2.90 rad/s became 1.54-1.80, missing the truth 1.48).
+#: wide posterior far more than the at most 2x in sd it allows for a Gaussian one (a wide interval of a
+#: resonance frequency would shrink to a narrow one that misses the truth).
 SANDWICH_MAX_SPREAD = 2.0
 
 
@@ -110,9 +110,9 @@ def sandwich_draw_map(jacobian, weights, corr, prior_precision, min_share: float
     whitened by it instead: the covariance goes from ``draws_cov`` to
     ``(draws_cov^-1 + Delta)^-1``.  The two agree for draws from ``N(mean, Q^-1)``;
     they differ where a flat prior's bounds, not ``Q``, hold the draws (``Q``
-    then claims a spread of hundreds in that direction, and the ``Q``-whitened
-    map moved a damping by 1000 times another coordinate's shift: measured on
-    a pitch record, 97 % of the mapped draws left the prior's support).  It then
+    then claims a spread of hundreds in that direction, and a ``Q``-whitened
+    map would move such a coordinate by orders of magnitude more than the
+    others, out of the prior's support).  It then
     also acts only in the directions where the draws' variance is at most
     ``max_spread`` times the mode's Gaussian's (:data:`SANDWICH_MAX_SPREAD`):
     elsewhere the posterior is not the local Gaussian the correction is for.

@@ -102,8 +102,7 @@ def screened_starts(model: OscillatorModel, paper: PaperEstimate, n_draws: int, 
 
     A boat's posterior has modes in which the resonance and the wave peak trade
     places; the periodogram's peaks alone miss a resonance the hull barely
-    drives (measured on ``sailboat_pitch`` prior draws: the optimiser ended 68–890
-    nats below the truth in 3 of 10 simulations).  Each draw gets the data's
+    drives, and an optimiser started there ends far below the true mode.  Each draw gets the data's
     noise level and knots at zero, and its force scale (the phenomenon's
     :meth:`scale_coordinate`, else the knots) set so that the expected
     periodogram sums to the observed one; draws are ranked by log posterior

@@ -21,8 +21,8 @@ With ``spectrum = "jonswap"`` in the card (the physical alternative), ``G_eta``
 is a JONSWAP spectrum with sampled ``H_s`` and ``T_p`` (and the card's peak
 enhancement) times the knots' smooth correction (then given a tight prior):
 fewer free shapes, directly physical posteriors.  With the free spectrum a
-peaked sea near the resonance is poorly identified (measured: the resonance
-drifts towards the wave peak), which the paper's assumption excludes.
+peaked sea near the resonance is poorly identified (the resonance drifts
+towards the wave peak), which the paper's assumption excludes.
 
 ``l`` and ``d`` (which shape ``T``) are sampled by emcee; ``H`` and ``c_a``
 only scale it and are drawn from their priors afterwards, rescaling each

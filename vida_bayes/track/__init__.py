@@ -20,10 +20,10 @@ from the first processed frame (see :mod:`vida_bayes.track._align`):
   Gauss-Newton steps on the interpolated image, so it is sub-pixel by
   construction, invariant to brightness and contrast changes (clouds, auto
   exposure), and its final coefficient ``rho`` in [-1, 1] is a ready-made
-  per-frame quality.  A prototype measured about 0.012 px RMS on a textured
-  61 px patch with noise sigma 2, at about the decode rate; CSRT made about
-  0.5 px.  Aligning to the first frame's patch rather than to the previous
-  frame means that errors do not accumulate (no drift).
+  per-frame quality; it is far more precise than OpenCV's box trackers such
+  as CSRT (``reports/bench_track.md``).  Aligning to the first frame's patch
+  rather than to the previous frame means that errors do not accumulate (no
+  drift).
 * ECC converges only within a few pixels, so each frame is **seeded by a
   coarse normalised cross-correlation search** (``cv2.matchTemplate``) of the
   same reference patch in a window around a constant-velocity prediction.
