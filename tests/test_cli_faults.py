@@ -343,7 +343,8 @@ real = io._swap_in
 def slow(stage, out):
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
     print("staged", flush=True)
-    time.sleep(60)
+    for _ in range(1200):  # short sleeps: a signal another thread caught is handled at the next one
+        time.sleep(0.05)
     real(stage, out)
 io._swap_in = slow
 from vida_bayes.cli import main

@@ -1,13 +1,26 @@
-"""Behaviour regression: fixed-seed fits of every shipped card give the recorded ``summary.json`` numbers.
+"""Behaviour regression: fixed-seed fits of every shipped card against recorded numbers.
 
-Each case simulates a small record from the card (``vida simulate``'s simulator, fixed seed), fits it
-with ``fit_signal`` under a short sampler run (the numbers, not the convergence, are what is checked)
-and writes the fit folder; the summary's parameter quantiles and means, the force spectrum's quantiles
-and the paper's estimate must equal the numbers in ``data/fit_regression.json``, recorded before the
-fit core was reorganised.  The comparison is to a relative 1e-12 (not bitwise, so that a BLAS
-library summing in another order does not fail it; any change of the random stream or of the
-arithmetic's order in the fit moves these numbers by far more).  After the reorganisation the
-numbers were bitwise equal on the machine that recorded them.
+Each case simulates a small record from the card (``vida simulate``'s simulator, fixed seed) and fits
+it with ``fit_signal`` under a short sampler run.  A change of the fit's behaviour shows in one of
+three checks, each as strict as a change of machine allows:
+
+* **The log posterior** of the card's model, at fixed points (prior draws and the recorded mode), and
+  of the refined likelihood the card asks for (the debiased kernel, the correlation weights) built at
+  the recorded mode: to a relative 1e-10.  This is arithmetic only, so another CPU or BLAS moves it
+  by rounding, 1e-15; any change of a formula, a constant or a bin moves it by far more.
+* **The deterministic parts of the fit**: the paper's estimate (to 1e-9) and the structure of the
+  run (likelihood kind, moves, steps, optimiser starts), exactly; the mode's log posterior and the
+  correlation weights computed there to :data:`MODE_RTOL` and :data:`WEIGHTS_RTOL`.  The optimiser
+  stops where its tolerance says, so its result moves with the last bits of the arithmetic (from
+  one CPU to another, by 1e-10 of the log posterior for the plain cards and 2e-6 for the boats'
+  staged search, whose screened starts end on a flat ridge).
+* **The posterior**: every parameter's mean and median, and the force spectrum's median, within
+  :data:`POSTERIOR_TOL_SD` of the recorded posterior standard deviation; every 90 % interval's
+  width within a factor :data:`WIDTH_FACTOR` of the recorded one.  A sampler started from a mode
+  that differs in the last bits follows another path (its accept decisions flip), so the draws of
+  these short runs agree only to Monte Carlo error, which is larger in the tails (from one CPU to
+  another: at most 0.23 sd in the centres, widths within 0.61-1.22 of each other); a sampler that
+  is broken (does not move, samples another density) shifts or shrinks them by far more.
 
 Regenerate (only for an intended change of behaviour): ``python tests/test_fit_regression.py``.
 """
@@ -19,11 +32,13 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from vida_bayes.cards import load_card
 from vida_bayes.fit.api import write_fit_folder
-from vida_bayes.fit.run import fit_signal
+from vida_bayes.fit.likelihood import correlation_at, debiased_kind, make_likelihood
+from vida_bayes.fit.run import build_model, fit_prior_to_record, fit_signal
 from vida_bayes.simulate import calibration_rest, simulate_card
 
 FIXTURE = Path(__file__).resolve().parent / "data" / "fit_regression.json"
@@ -38,52 +53,151 @@ CASES = {
     "sailboat_roll": (70.0, 4.0, 15, 7, dict(min_steps=200, max_steps=200, check_every=200, n_starts=3,
                                             screen_draws=200)),
 }
-RTOL = 1e-12
-#: the sampler summary's entries compared (the run's length, the mode, the weights and the sandwich map)
-SAMPLER_KEYS = ("likelihood", "n_steps", "burn_in", "thin", "map_log_prob", "n_optimizer_starts", "walkers_excluded",
-                "bin_weights", "curvature_adjustment", "moves")
+#: the log posterior at fixed points: arithmetic only
+LOG_PROB_RTOL = 1e-10
+#: the paper's estimate: deterministic arithmetic
+DETERMINISTIC_RTOL = 1e-9
+#: the mode's log posterior, where the optimiser stopped
+MODE_RTOL = 1e-5
+#: the correlation weights, a function of the mode's coordinates
+WEIGHTS_RTOL = 1e-4
+#: posterior means and medians: Monte Carlo error of a short run, in recorded posterior sd
+POSTERIOR_TOL_SD = 0.5
+#: 90 % interval widths: at most this factor from the recorded ones, either way
+WIDTH_FACTOR = 2.0
+#: the run's structure, compared exactly
+STRUCTURE_KEYS = ("likelihood", "n_steps", "thin", "n_optimizer_starts", "moves")
+N_PRIOR_POINTS = 6
 
 
-def fit_numbers(name: str, out: Path) -> dict:
-    """The checked numbers of one case's ``summary.json``."""
+def case(name: str):
+    """``(card, record, fit seed)`` of one case."""
     duration, fps, sim_seed, fit_seed, overrides = CASES[name]
     card = load_card(name)
     card = dataclasses.replace(card, sampler=dataclasses.replace(card.sampler, **overrides))
     rec, _ = simulate_card(card, duration=duration, fps=fps, seed=sim_seed)
-    result = fit_signal(rec.y, 1.0 / fps, card, seed=fit_seed, rest=calibration_rest(card))
+    return card, rec, fit_seed
+
+
+def log_posteriors(name: str, map_theta) -> dict:
+    """The log posterior of the case's model at fixed points, and of its refined likelihoods at the mode."""
+    card, rec, _ = case(name)
+    dt = 1.0 / CASES[name][1]
+    fitted_card, _ = fit_prior_to_record(card, len(rec.y), dt)
+    model = build_model(rec.y, dt, fitted_card, calibration_rest(card))
+    points = np.vstack([model.sample_prior(np.random.default_rng(2024), N_PRIOR_POINTS), np.asarray(map_theta)])
+    out = {"points": points.tolist(), "model": model(points).tolist()}
+    kinds = {"debiased": make_likelihood(card.likelihood, model.record, narrow=True)}
+    if card.bin_weights == "correlation":
+        corr = correlation_at(debiased_kind(model.likelihood), np.asarray(map_theta), model.log_gain)
+        kinds["correlation_weighted"] = make_likelihood(card.likelihood, model.record, corr=corr)
+    for label, likelihood in kinds.items():
+        out[label] = model.with_likelihood(likelihood)(points).tolist()
+    return out
+
+
+def fit_numbers(name: str, out: Path) -> dict:
+    """The checked numbers of one case's fit."""
+    card, rec, fit_seed = case(name)
+    result = fit_signal(rec.y, 1.0 / CASES[name][1], card, seed=fit_seed, rest=calibration_rest(card))
     summary = write_fit_folder(result, out, n_force_draws=0, seed=fit_seed)
-    keep = ("mean", "q05", "q50", "q95")
-    params = {k: {s: v.get(s) for s in keep} for k, v in summary["parameters"].items() if isinstance(v, dict)}
+    keep = ("mean", "sd", "q05", "q50", "q95")
+    sampler = summary["sampler"]
     return {
-        "parameters": params,
+        "parameters": {k: {s: v.get(s) for s in keep} for k, v in summary["parameters"].items() if isinstance(v, dict)},
         "force_spectrum": summary["force_spectrum"],
         "paper": summary["paper"],
-        "sampler": {k: summary["sampler"][k] for k in SAMPLER_KEYS},
+        "structure": {k: sampler[k] for k in STRUCTURE_KEYS},
+        "map_log_prob": sampler["map_log_prob"],
+        "map_theta": np.asarray(result.map_theta).tolist(),
+        "bin_weights": sampler["bin_weights"],
     }
 
 
-def _compare(got, want, where=""):
+def assert_close(got, want, rtol: float, where: str = "") -> None:
+    """``got`` equals ``want`` (nested dicts and lists) with floats to a relative ``rtol``."""
     if isinstance(want, dict):
         assert set(got) == set(want), f"{where}: keys {sorted(got)} != {sorted(want)}"
         for k in want:
-            _compare(got[k], want[k], f"{where}.{k}")
+            assert_close(got[k], want[k], rtol, f"{where}.{k}")
     elif isinstance(want, list):
         assert len(got) == len(want), where
         for i, (g, w) in enumerate(zip(got, want)):
-            _compare(g, w, f"{where}[{i}]")
+            assert_close(g, w, rtol, f"{where}[{i}]")
     elif isinstance(want, float) and isinstance(got, float):
-        if math.isnan(want):
-            assert math.isnan(got), where
+        if math.isnan(want) or math.isinf(want):
+            assert got == want or (math.isnan(want) and math.isnan(got)), where
         else:
-            assert got == pytest.approx(want, rel=RTOL, abs=0.0), where
+            assert got == pytest.approx(want, rel=rtol, abs=0.0), where
     else:
         assert got == want, where
 
 
+def posterior_differences(got: dict, want: dict) -> tuple[dict, dict]:
+    """``({where: |got - want| / recorded sd}, {where: got's 90 % width / recorded width})``.
+
+    Over every parameter's mean and median and every force knot's median (its sd taken as a
+    normal's: the 90 % width / 3.29); a fixed quantity (no spread) must be equal.
+    """
+    shifts, widths = {}, {}
+
+    def compare(where, g_lo, g_mid, g_hi, w_lo, w_mid, w_hi, w_sd, g_mean=None, w_mean=None):
+        if not (w_sd > 0 and w_hi > w_lo):
+            same = g_mid == pytest.approx(w_mid, rel=DETERMINISTIC_RTOL)
+            shifts[where] = 0.0 if same else math.inf
+            return
+        shifts[f"{where}.q50"] = abs(g_mid - w_mid) / w_sd
+        if w_mean is not None:
+            shifts[f"{where}.mean"] = abs(g_mean - w_mean) / w_sd
+        widths[where] = (g_hi - g_lo) / (w_hi - w_lo)
+
+    for name, w in want["parameters"].items():
+        g = got["parameters"][name]
+        compare(name, g["q05"], g["q50"], g["q95"], w["q05"], w["q50"], w["q95"], w.get("sd") or 0.0,
+                g["mean"], w["mean"])
+    fg, fw = got["force_spectrum"], want["force_spectrum"]
+    for k in range(len(fw["log_psd_q50"])):
+        lo, mid, hi = (fw[f"log_psd_{q}"][k] for q in ("q05", "q50", "q95"))
+        compare(f"force_spectrum[{k}]", *(fg[f"log_psd_{q}"][k] for q in ("q05", "q50", "q95")), lo, mid, hi,
+                (hi - lo) / 3.29)
+    return shifts, widths
+
+
+@pytest.fixture(scope="module")
+def recorded():
+    return json.loads(FIXTURE.read_text())
+
+
+@pytest.fixture(scope="module")
+def fits(tmp_path_factory):
+    cache = {}
+
+    def get(name):
+        if name not in cache:
+            cache[name] = fit_numbers(name, tmp_path_factory.mktemp("fit") / name)
+        return cache[name]
+
+    return get
+
+
 @pytest.mark.parametrize("name", list(CASES))
-def test_fixed_seed_fit_gives_the_recorded_summary(name, tmp_path):
-    want = json.loads(FIXTURE.read_text())[name]
-    _compare(fit_numbers(name, tmp_path / name), want, name)
+def test_the_log_posterior_at_fixed_points_is_the_recorded_one(name, recorded):
+    want = recorded[name]["log_posterior"]
+    assert_close(log_posteriors(name, recorded[name]["fit"]["map_theta"]), want, LOG_PROB_RTOL, name)
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_the_fit_is_the_recorded_one(name, recorded, fits):
+    want, got = recorded[name]["fit"], fits(name)
+    assert_close(got["paper"], want["paper"], DETERMINISTIC_RTOL, f"{name}.paper")
+    assert_close(got["structure"], want["structure"], 0.0, f"{name}.structure")
+    assert got["map_log_prob"] == pytest.approx(want["map_log_prob"], rel=MODE_RTOL, abs=0.0)
+    assert_close(got["bin_weights"], want["bin_weights"], WEIGHTS_RTOL, f"{name}.bin_weights")
+    shifts, widths = posterior_differences(got, want)
+    worst = max(shifts, key=shifts.get)
+    assert shifts[worst] <= POSTERIOR_TOL_SD, f"{name}: {worst} moved {shifts[worst]:.2f} sd"
+    for where, ratio in widths.items():
+        assert 1 / WIDTH_FACTOR <= ratio <= WIDTH_FACTOR, f"{name}: {where}'s 90 % width changed {ratio:.2f}x"
 
 
 if __name__ == "__main__":
@@ -95,6 +209,7 @@ if __name__ == "__main__":
     with tempfile.TemporaryDirectory() as tmp:
         for name in names:
             t0 = time.perf_counter()
-            data[name] = fit_numbers(name, Path(tmp) / name)
+            fit = fit_numbers(name, Path(tmp) / name)
+            data[name] = {"fit": fit, "log_posterior": log_posteriors(name, fit["map_theta"])}
             print(f"{name}: {time.perf_counter() - t0:.1f} s", flush=True)
     FIXTURE.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
