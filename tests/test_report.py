@@ -21,7 +21,7 @@ from vida_bayes.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-SECTIONS = ("input", "resonance", "oscillator", "snr", "force", "table", "diagnostics", "provenance")
+SECTIONS = ("input", "resonance", "oscillator", "snr", "force", "criticism", "table", "diagnostics", "provenance")
 PAPER_SECTIONS = ("input", "resonance", "snr", "force", "table", "provenance")
 
 
@@ -193,6 +193,51 @@ def test_warnings_are_shown_at_the_top(fits, tmp_path):
     assert html.index('id="warnings"') < html.index('<section id="input"')
     assert "r_hat of gamma is 1.200" in box
     assert "step cap" in box and "walkers [3]" in box and "as wide as its prior" in box
+
+
+def test_model_check_section_shows_the_check(report, fits):
+    crit = json.loads((fits.fit / "summary.json").read_text())["criticism"]
+    page = _parse(report / "index.html")
+    assert "figures/criticism.png" in page.images
+    _check_png(report / "figures" / "criticism.png")
+    rows = page.tables["table-criticism"]
+    body = {r[0]["text"]: r for r in rows[1:]}
+    assert set(crit["p_values"]) < set(body)
+    for name, p in crit["p_values"].items():
+        assert float(next(c for c in body[name] if c["key"] == "p")["value"]) == p
+    combined = next(c for c in rows[-1] if c["key"] == "p")
+    assert float(combined["value"]) == crit["p_value"]
+    html = (report / "index.html").read_text(encoding="utf-8")
+    section = html[html.index('<section id="criticism"') : html.index("</section>", html.index('<section id="criticism"'))]
+    assert ("departs from the card" in section) == crit["misfit"]
+
+
+def test_misfit_warning_shows_in_the_box_and_the_section(fits, tmp_path):
+    bad = tmp_path / "fit"
+    shutil.copytree(fits.fit, bad)
+    s = json.loads((bad / "summary.json").read_text())
+    s["criticism"].update(p_value=0.0, misfit=True)
+    warning = "model misfit: the periodogram departs from the card's model more than its posterior predicts (test)"
+    s["warnings"] = [warning]
+    (bad / "summary.json").write_text(json.dumps(s))
+    out = tmp_path / "rep"
+    assert main(["report", str(bad), "--out", str(out)]) == 0
+    html = (out / "index.html").read_text(encoding="utf-8")
+    box = html[html.index('id="warnings"') : html.index("</div>", html.index('id="warnings"'))]
+    assert "model misfit: the periodogram departs from the card&#39;s model" in box
+    section = html[html.index('<section id="criticism"') :]
+    assert "departs from the card&#39;s model more than its posterior predicts (p &lt; " in section
+
+
+def test_a_fit_folder_without_the_residuals_table_still_reports(fits, tmp_path):
+    old = tmp_path / "fit"
+    shutil.copytree(fits.fit, old)
+    (old / "criticism.csv").unlink()
+    out = tmp_path / "rep"
+    assert main(["report", str(old), "--out", str(out)]) == 0
+    page = _parse(out / "index.html")
+    assert "criticism" in page.sections and "figures/criticism.png" not in page.images
+    assert "holds no criticism.csv" in (out / "index.html").read_text(encoding="utf-8")
 
 
 def test_paper_method_report(paper_report):

@@ -113,10 +113,11 @@ def write_fit_folder(result: FitResult, out, signal=None, n_force_draws: int = 2
             summary["sampler"] = R.sampler_summary(result)
             summary["warnings"] += R.diagnostic_warnings(params) + R.prior_dominance_warnings(result, params)
             # model criticism (issue 28): the posterior predictive check of the periodogram, fit.criticism
-            from .criticism import criticise_fit
+            from .criticism import CRITICISM_FILE, criticise_fit
 
             criticism = criticise_fit(result)
             summary["criticism"] = criticism.as_dict()
+            write_text_atomic(stage / CRITICISM_FILE, criticism.table())
             if criticism.warning:
                 summary["warnings"].append(criticism.warning)
             with atomic_path(stage / "posterior.nc") as tmp:

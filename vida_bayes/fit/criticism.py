@@ -50,11 +50,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..tracks_io import format_table
 from .likelihood import TAPER_FRACTION, debiased_kind, taper
 
 __all__ = [
     "MISFIT_ALPHA",
+    "CRITICISM_FILE",
     "CriticismResult",
+    "p_value_text",
     "frequency_bands",
     "band_log_means",
     "cvm_exponential",
@@ -64,6 +67,7 @@ __all__ = [
     "posterior_predictive_check",
     "criticise_fit",
     "plot_criticism",
+    "draw_criticism",
     "signal_bins",
     "pointwise_whittle",
     "loo_over_bins",
@@ -83,6 +87,8 @@ BAND_SCALES = (4, 8, 16, 32)
 #: The band statistics look at the bins from the first to the last where the signal (oscillator and force,
 #: posterior median) is at least this share of the expected periodogram (:func:`signal_bins`).
 SIGNAL_SHARE = 0.5
+#: The fit folder's table of the check's per-bin residuals (``vida fit`` writes it, ``vida report`` draws it).
+CRITICISM_FILE = "criticism.csv"
 #: ``SeedSequence([fit seed, CRITICISM_STREAM])`` chooses the draws and the replicates.
 CRITICISM_STREAM = 28
 STATISTICS = ("band_max", "band_sq", "cvm")
@@ -144,8 +150,7 @@ class CriticismResult:
         return float(self.scan_edges_hz[b, 0]), float(self.scan_edges_hz[b, 1]), float(self.scan_ratio[b])
 
     def p_text(self) -> str:
-        floor = 1.0 / self.n_draws
-        return f"p < {floor:.2g}" if self.p_value < floor else f"p = {self.p_value:.3g}"
+        return p_value_text(self.p_value, self.n_draws)
 
     @property
     def warning(self) -> str | None:
@@ -158,8 +163,31 @@ class CriticismResult:
                 f"{lo:.3g}-{hi:.3g} Hz, where the power is {ratio:.2g} times the model's): the intervals assume "
                 "the card's model and may be wrong")
 
+    def table(self) -> str:
+        """CSV text of the per-bin arrays the figure draws: ``freq_hz`` (Hz), ``residual`` and ``replicate_residual``."""
+        return format_table({"freq_hz": self.freq_hz, "residual": self.residuals,
+                             "replicate_residual": self.replicate_residuals})
+
+    @classmethod
+    def from_saved(cls, saved: dict, table: dict) -> "CriticismResult":
+        """The result again from its :meth:`as_dict` (``summary.json``'s ``criticism``) and :meth:`table` columns.
+
+        Enough for :func:`draw_criticism` and :attr:`warning`; the scanned bands are not saved, so the worst
+        band is the saved one.
+        """
+        bands = saved["bands"]
+        lo, hi = saved["worst_band_hz"]
+        return cls(p_value=float(saved["p_value"]), p_values=dict(saved["p_values"]), alpha=float(saved["alpha"]),
+                   freq_hz=np.asarray(table["freq_hz"], float), residuals=np.asarray(table["residual"], float),
+                   replicate_residuals=np.asarray(table["replicate_residual"], float),
+                   band_edges_hz=np.asarray(bands["edges_hz"], float), band_ratio=np.asarray(bands["observed_ratio"], float),
+                   band_replicate_q05=np.asarray(bands["replicated_q05"], float),
+                   band_replicate_q95=np.asarray(bands["replicated_q95"], float), n_draws=int(saved["n_draws"]),
+                   statistics=dict(saved.get("statistics") or {}), scan_edges_hz=np.array([[lo, hi]], float),
+                   scan_ratio=np.array([saved["worst_band_ratio"]], float), scan_deviation=np.ones(1))
+
     def as_dict(self) -> dict:
-        """JSON-ready summary (no per-bin arrays)."""
+        """JSON-ready summary (no per-bin arrays: those are :meth:`table`)."""
         lo, hi, ratio = self.worst_band()
         return {
             "test": ("posterior predictive check of the tapered periodogram's residuals I/lambda: min-p of "
@@ -181,6 +209,12 @@ class CriticismResult:
             "worst_band_hz": [lo, hi],
             "worst_band_ratio": ratio,
         }
+
+
+def p_value_text(p: float, n_draws: int) -> str:
+    """``"p = 0.123"``, or ``"p < 0.0025"`` below the resolution ``1 / n_draws`` of a p-value from ``n_draws`` replicates."""
+    floor = 1.0 / max(int(n_draws), 1)
+    return f"p < {floor:.2g}" if p < floor else f"p = {p:.3g}"
 
 
 # -- the core: arrays in, arrays out ------------------------------------------------------------
@@ -439,17 +473,25 @@ def signal_bins(share, threshold: float = SIGNAL_SHARE, min_bins: int = 4 * MIN_
 
 
 def plot_criticism(crit: CriticismResult, fig=None):
-    """The check's figure: residuals against frequency with the bands, and their distribution against Exp(1).
-
-    Left: ``I_k / lambda_k`` (points, log scales), the data's band means (line)
-    and the replicates' 90 % range of the band means (shaded); right: the
-    residuals' quantiles against ``Exp(1)``'s, with one replicate's for
-    comparison.  Returns the matplotlib figure (a new one unless ``fig`` is given).
-    """
+    """The check's figure (:func:`draw_criticism`) on a new matplotlib figure (or ``fig``); returns the figure."""
     import matplotlib.pyplot as plt
 
     fig = fig or plt.figure(figsize=(9, 3.4))
     ax1, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1]})
+    draw_criticism(crit, ax1, ax2)
+    fig.tight_layout()
+    return fig
+
+
+def draw_criticism(crit: CriticismResult, ax_freq, ax_qq) -> None:
+    """Residuals against frequency with the bands (``ax_freq``), and their distribution against Exp(1) (``ax_qq``).
+
+    Left: ``I_k / lambda_k`` (points, log scales), the data's band means (line)
+    and the replicates' 90 % range of the band means (shaded); right: the
+    residuals' quantiles against ``Exp(1)``'s, with one replicate's for
+    comparison (what the model expects).
+    """
+    ax1, ax2 = ax_freq, ax_qq
     f = crit.freq_hz
     ax1.loglog(f, crit.residuals, ".", ms=2, color="0.55", label="I / λ (posterior median λ)")
     e = crit.band_edges_hz
@@ -458,7 +500,7 @@ def plot_criticism(crit: CriticismResult, fig=None):
     ax1.step(e, np.append(crit.band_ratio, crit.band_ratio[-1]), where="post", color="C3", label="band mean, data")
     ax1.axhline(1.0, color="k", lw=0.6)
     ax1.set_xlabel("frequency (Hz)")
-    ax1.set_ylabel("standardised residual")
+    ax1.set_ylabel("standardised residual I / λ")
     ax1.set_title(f"posterior predictive check: {crit.p_text()}", fontsize=9)
     ax1.legend(fontsize=7, loc="lower left")
     m = len(crit.residuals)
@@ -470,8 +512,6 @@ def plot_criticism(crit: CriticismResult, fig=None):
     ax2.set_xlabel("Exp(1) quantile")
     ax2.set_ylabel("residual quantile")
     ax2.legend(fontsize=7)
-    fig.tight_layout()
-    return fig
 
 
 # -- comparing models of the same record -----------------------------------------------------------------

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .._errors import VidaInputError
+from ..fit.criticism import CRITICISM_FILE, CriticismResult, draw_criticism
 from ..fit.force import snr_ratio, wiener_terms
 from ..tracks_io import read_table
 from . import _style as S
@@ -369,3 +371,23 @@ def tau_figure(ctx) -> dict:
     ax.set_title("Autocorrelation time during sampling")
     ax.legend(loc="upper left")
     return S.save(fig, ctx.figdir, "diag_tau", svg=True)
+
+
+# -- 9. model check --------------------------------------------------------------
+def criticism_figure(ctx) -> dict | None:
+    """The posterior predictive check's residuals I/λ against frequency and against Exp(1), from the fit folder.
+
+    ``None`` when the fit folder holds no ``criticism.csv`` (a fit written before the check existed).
+    """
+    path = ctx.fit.path / CRITICISM_FILE
+    if not path.is_file():
+        return None
+    table = read_table(path)
+    missing = [c for c in ("freq_hz", "residual", "replicate_residual") if c not in table]
+    if missing:
+        raise VidaInputError(f"'{path}' lacks the column {missing[0]!r}; rerun 'vida fit'")
+    crit = CriticismResult.from_saved(ctx.summary["criticism"], table)
+    fig, (ax1, ax2) = S.figure(1, 2, height=3.6, gridspec_kw={"width_ratios": [1.6, 1]})
+    draw_criticism(crit, ax1, ax2)
+    S.log_axes(ax1)
+    return S.save(fig, ctx.figdir, "criticism")

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..fit.criticism import p_value_text
 from ..fit.results import UNITS, diagnostic_warnings
 from . import _figures as F
 from . import _phenomena  # noqa: F401  (registers the wind and waves sections)
@@ -140,6 +141,45 @@ def phenomenon_section(ctx) -> Section | None:
     return builder(ctx)
 
 
+# -- 6b -----------------------------------------------------------------------
+def criticism_section(ctx) -> Section | None:
+    """Does the card's model describe the record?  The posterior predictive check of the periodogram."""
+    if not ctx.bayes:
+        return None
+    crit = ctx.summary.get("criticism")
+    if not crit:
+        return Section("criticism", "Model check", [], notes=[
+            "This fit folder holds no model check (it was written by a vida_bayes without one): rerun 'vida fit'."])
+    p_text = p_value_text(crit["p_value"], crit["n_draws"])
+    verdict = (f"The record departs from the card's model more than its posterior predicts ({p_text}, below "
+               f"{fmt(crit['alpha'], 2)}): the intervals above assume a model the record contradicts (see the warning box)."
+               if crit["misfit"] else
+               f"The residuals are within what the model predicts ({p_text}, not below {fmt(crit['alpha'], 2)}); "
+               "the check cannot see a misfit that the fitted parameters absorb.")
+    reading = [
+        "If the card's model describes the record, the periodogram over its expected value, I/λ, looks like Exp(1) "
+        "draws with no structure in frequency (left: points near 1, the red band means inside the blue range; "
+        "right: the red quantiles on the diagonal, like the blue replicate's).",
+        verdict,
+    ]
+    rows = []
+    for name, st in (crit.get("statistics") or {}).items():
+        rows.append([name, {"text": fmt(st.get("observed_median")), "value": st.get("observed_median"), "key": "observed"},
+                     f"{fmt(st.get('replicated_q05'))} – {fmt(st.get('replicated_q95'))}",
+                     {"text": fmt(crit["p_values"].get(name), 3), "value": crit["p_values"].get(name), "key": "p"}])
+    rows.append(["combined (smallest tail probability)", "", "",
+                 {"text": fmt(crit["p_value"], 3), "value": crit["p_value"], "key": "p"}])
+    tables = [{"id": "criticism", "caption": f"Discrepancies of the data and of {crit['n_draws']} replicated periodograms "
+               "(data: median over posterior draws)", "header": ["statistic", "data", "replicates 5–95 %",
+                                                               "posterior predictive p"], "rows": rows}]
+    fig = F.criticism_figure(ctx)
+    notes = [f"The test: {crit['test']}."] if crit.get("test") else []
+    if fig is None:
+        notes.append("The fit folder holds no criticism.csv (the per-bin residuals): rerun 'vida fit' for the figure.")
+    return Section("criticism", "Model check", reading, [figure_entry(fig, "residuals I/λ against frequency and Exp(1)")]
+                   if fig else [], tables, notes)
+
+
 # -- 7 ------------------------------------------------------------------------
 def table_section(ctx) -> Section:
     params = ctx.summary["parameters"]
@@ -255,5 +295,5 @@ def provenance_section(ctx) -> Section:
 
 #: The sections, in page order.
 BUILDERS = (input_section, resonance_section, oscillator_section, snr_section, force_section,
-            phenomenon_section, table_section, diagnostics_section, provenance_section)
+            phenomenon_section, criticism_section, table_section, diagnostics_section, provenance_section)
 
