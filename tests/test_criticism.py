@@ -95,6 +95,32 @@ def test_a_wrong_distribution_fires():
     assert crit.misfit and crit.p_values["cvm"] < 0.01
 
 
+def test_frequency_correlation_sees_runs_not_independent_residuals():
+    rng = np.random.default_rng(12)
+    k = np.arange(400)
+    iid = rng.exponential(size=(50, 400))
+    wavy = iid * np.exp(0.7 * np.sin(2 * np.pi * k / 40.0))  # runs of high and low residuals, 20 bins each
+    q_iid, q_wavy = C.frequency_correlation(iid), C.frequency_correlation(wavy)
+    # independent residuals: each rho_l is about N(0, 1/M), so Q is about L / M = 0.025
+    assert 0.01 < np.median(q_iid) < 0.05 and np.max(q_iid) < 0.08
+    assert np.median(q_wavy) > 2 * np.max(q_iid) and np.mean(q_wavy > np.max(q_iid)) > 0.9
+    # normal scores of Exp(1) draws are standard normal
+    z = C.normal_scores(iid.ravel())
+    assert abs(z.mean()) < 0.02 and abs(z.std() - 1) < 0.02
+
+
+def test_a_misfit_in_runs_fires_through_freq_corr():
+    # the model's mean power over every band of 16 bins is right, but within bands the power swings 2x
+    # up and down in runs: the band means see little, the frequency correlation sees the runs
+    rng = np.random.default_rng(13)
+    freq = np.arange(1, 401) / 100.0
+    lam0 = 1.0 / (1 + (freq / 0.5) ** 2)
+    wave = np.exp(0.7 * np.sin(2 * np.pi * np.arange(400) / 16.0))
+    crit = C.posterior_predictive_check(*_arrays(rng, data=lam0 * wave / wave.mean() * rng.exponential(size=400)))
+    assert crit.p_values["freq_corr"] < C.MISFIT_ALPHA and crit.misfit
+    assert set(crit.p_values) == set(C.STATISTICS)
+
+
 def test_non_finite_expectations_count_as_extreme():
     rng = np.random.default_rng(5)
     power, lam, reps, freq = _arrays(rng)
@@ -158,7 +184,7 @@ def test_summary_json_carries_the_check(quick_fit, tmp_path):
     summary = write_fit_folder(quick_fit, tmp_path / "fit", n_force_draws=0)
     on_disk = json.loads((tmp_path / "fit" / "summary.json").read_text())
     assert on_disk["criticism"]["p_value"] == summary["criticism"]["p_value"]
-    assert set(on_disk["criticism"]["p_values"]) == {"band_max", "band_sq", "cvm"}
+    assert set(on_disk["criticism"]["p_values"]) == set(C.STATISTICS)
     assert not any(w.startswith("model misfit:") for w in on_disk["warnings"])
 
 

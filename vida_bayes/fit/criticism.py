@@ -29,8 +29,20 @@ those of replicated periodograms, one per posterior draw ``theta_s``:
   (both over the signal's band, where the oscillator and its force are at least
   half the expected power: above it the bins are tracking noise); (3)
   ``cvm``, the Cramér–von Mises distance of all ``r_k`` from ``Exp(1)``: the
-  wrong distribution.
-* **p-value.** The three are combined by their smallest tail probability
+  wrong distribution; (4) ``freq_corr``, a Ljung–Box-type portmanteau over
+  frequency, ``sum_{l=1}^{L} rho_l²`` (:data:`CORRELATION_LAGS` lags) of the
+  autocorrelation along frequency of the residuals' normal scores
+  ``Phi^-1(1 - e^-r_k)`` over the signal's band (:func:`frequency_correlation`):
+  structure in frequency.  It is there for the misfit a fitted model
+  *absorbs*: on a real sea fitted with one JONSWAP peak, the resonance, the
+  damping and the hull move until the band means agree with the data's
+  (``band_*`` see nothing), yet the residuals still run low over the trough
+  between swell and wind sea and high just below the resonance, in runs of a
+  few to tens of bins that independent ``Exp(1)`` draws do not make.  A
+  cumulative (Bartlett-type) sum of the residuals over frequency was tried
+  and does not see it: the fit removes the broad, low-order structure a
+  cumulative sum measures, not the runs.
+* **p-value.** The four are combined by their smallest tail probability
   under the replicates (the min-p statistic, calibrated by the same
   replicates), and the posterior predictive p-value is the fraction of draws
   whose replicate is at least as extreme as the data.  Below
@@ -39,7 +51,11 @@ those of replicated periodograms, one per posterior draw ``theta_s``:
 
 Posterior predictive p-values are conservative (not uniform, more often near
 0.5), so the false-alarm rate at ``alpha`` is at most about ``alpha`` on
-records the model does describe; the measured rate is in ``reports/real_seas.md``.
+records the model does describe.  The rate measured on the cards' own
+calibration simulations (generic oscillator, cantilever tree, sailboat pitch),
+the power on records with a second mode and the real-sea cases are in
+``reports/real_seas.md`` (``benchmarks/real_seas.py``); ``docs/seas.md``
+states the test.
 
 The core (:func:`posterior_predictive_check` and its helpers) takes arrays;
 :func:`criticise_fit` is the adapter from a fit's model and draws.
@@ -49,6 +65,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.special import ndtri
 
 from ..tracks_io import format_table
 from .likelihood import TAPER_FRACTION, debiased_kind, taper
@@ -91,7 +108,11 @@ SIGNAL_SHARE = 0.5
 CRITICISM_FILE = "criticism.csv"
 #: ``SeedSequence([fit seed, CRITICISM_STREAM])`` chooses the draws and the replicates.
 CRITICISM_STREAM = 28
-STATISTICS = ("band_max", "band_sq", "cvm")
+#: The lags (bins) ``freq_corr`` sums the residuals' squared autocorrelation over.
+CORRELATION_LAGS = 10
+#: Every discrepancy the check computes; :data:`STATISTICS` are those combined into its p-value.
+CANDIDATES = ("band_max", "band_sq", "cvm", "freq_corr")
+STATISTICS = ("band_max", "band_sq", "cvm", "freq_corr")
 
 
 @dataclass
@@ -191,9 +212,10 @@ class CriticismResult:
         lo, hi, ratio = self.worst_band()
         return {
             "test": ("posterior predictive check of the tapered periodogram's residuals I/lambda: min-p of "
-                     "band_max (log band means, scanned over 4-32 log-spaced bands), band_sq (16 bands) and cvm "
-                     "(Cramér-von Mises against Exp(1)); replicates are Gaussian records of the model's "
-                     "autocovariance, tapered as the data"),
+                     "band_max (log band means, scanned over 4-32 log-spaced bands), band_sq (16 bands), cvm "
+                     f"(Cramér-von Mises against Exp(1)) and freq_corr (squared autocorrelation along frequency "
+                     f"of the residuals' normal scores, lags 1-{CORRELATION_LAGS}); replicates are Gaussian records of "
+                     "the model's autocovariance, tapered as the data"),
             "p_value": float(self.p_value),
             "p_values": {k: float(v) for k, v in self.p_values.items()},
             "alpha": float(self.alpha),
@@ -274,6 +296,28 @@ def cvm_exponential(ratio) -> np.ndarray:
     return 1.0 / (12 * m) + np.sum((u - grid) ** 2, axis=-1)
 
 
+def normal_scores(ratio) -> np.ndarray:
+    """``Phi^-1(1 - exp(-r))``: residuals that are ``Exp(1)`` become standard normal (clipped at 1e-12 tails)."""
+    u = np.clip(-np.expm1(-np.asarray(ratio, dtype=float)), 1e-12, 1 - 1e-12)
+    return ndtri(u)
+
+
+def frequency_correlation(ratio, lags: int = CORRELATION_LAGS) -> np.ndarray:
+    """Ljung–Box-type portmanteau over frequency: ``sum_{l=1}^{L} rho_l²`` of each row of ``ratio`` (..., M).
+
+    ``rho_l`` is the lag-``l`` autocorrelation, along frequency, of the residuals' normal scores
+    (:func:`normal_scores`; rank-like, so that a few tiny ``r_k`` do not dominate as their logarithms
+    would).  Residuals of a model that describes the record are nearly independent from bin to bin
+    (the taper correlates neighbours a little, and the replicates carry the same); a shape the model
+    misses over a few bins, or a record whose power changes during it, makes neighbours alike.
+    """
+    z = normal_scores(ratio)
+    z = z - z.mean(axis=-1, keepdims=True)
+    den = np.maximum(np.sum(z * z, axis=-1), 1e-300)
+    lags = min(int(lags), z.shape[-1] - 1)
+    return sum((np.sum(z[..., l:] * z[..., :-l], axis=-1) / den) ** 2 for l in range(1, lags + 1))
+
+
 def circulant_eigenvalues(autocov) -> np.ndarray:
     """Eigenvalues of the ``2N``-point circulant embedding of an autocovariance at lags ``0..N``.
 
@@ -336,7 +380,8 @@ def _tail(reference, values) -> np.ndarray:
 
 
 def posterior_predictive_check(power, lam, replicates, freq, alpha: float = MISFIT_ALPHA,
-                               n_bands: int = N_BANDS, min_bins: int = MIN_BAND_BINS, band_bins=None) -> CriticismResult:
+                               n_bands: int = N_BANDS, min_bins: int = MIN_BAND_BINS, band_bins=None,
+                               statistics=STATISTICS) -> CriticismResult:
     """The check on arrays: the data's periodogram, the draws' expectations and replicates.
 
     Parameters
@@ -372,20 +417,22 @@ def posterior_predictive_check(power, lam, replicates, freq, alpha: float = MISF
         rep = replicates / lam
     a, b = (0, len(power)) if band_bins is None else (int(band_bins[0]), int(band_bins[1]))
     bands = _band_discrepancies(obs[:, a:b], rep[:, a:b], np.asarray(freq, dtype=float)[a:b], n_bands, min_bins)
-    t_obs = {"band_max": bands["max_obs"], "band_sq": bands["sq_obs"], "cvm": cvm_exponential(obs)}
-    t_rep = {"band_max": bands["max_rep"], "band_sq": bands["sq_rep"], "cvm": cvm_exponential(rep)}
+    t_obs = {"band_max": bands["max_obs"], "band_sq": bands["sq_obs"], "cvm": cvm_exponential(obs),
+             "freq_corr": frequency_correlation(obs[:, a:b])}
+    t_rep = {"band_max": bands["max_rep"], "band_sq": bands["sq_rep"], "cvm": cvm_exponential(rep),
+             "freq_corr": frequency_correlation(rep[:, a:b])}
     for t in (t_obs, t_rep):  # a non-finite discrepancy (lambda = 0 somewhere) is as extreme as can be
         for k in t:
             t[k] = np.where(np.isfinite(t[k]), t[k], np.inf)
-    p_values = {k: float(np.mean(t_rep[k] >= t_obs[k])) for k in STATISTICS}
-    tail_obs = np.min([_tail(t_rep[k], t_obs[k]) for k in STATISTICS], axis=0)
-    tail_rep = np.min([_tail(t_rep[k], t_rep[k]) for k in STATISTICS], axis=0)
+    p_values = {k: float(np.mean(t_rep[k] >= t_obs[k])) for k in CANDIDATES}
+    tail_obs = np.min([_tail(t_rep[k], t_obs[k]) for k in statistics], axis=0)
+    tail_rep = np.min([_tail(t_rep[k], t_rep[k]) for k in statistics], axis=0)
     p = float(np.mean(tail_rep <= tail_obs))
     with np.errstate(invalid="ignore"):
         residuals = power / np.median(lam, axis=0)
     stats = {k: {"observed_median": float(np.median(t_obs[k])),
                  "replicated_q05": float(np.quantile(t_rep[k], 0.05)),
-                 "replicated_q95": float(np.quantile(t_rep[k], 0.95))} for k in STATISTICS}
+                 "replicated_q95": float(np.quantile(t_rep[k], 0.95))} for k in CANDIDATES}
     zo, zr = bands["zo"], bands["zr"]
     return CriticismResult(
         p_value=p, p_values=p_values, alpha=float(alpha), freq_hz=np.asarray(freq, dtype=float), residuals=residuals,
@@ -436,7 +483,8 @@ def _expected_and_autocovariance(model, theta):
             np.exp(theta[:, 2]))
 
 
-def criticise_fit(result, n_draws: int = N_DRAWS, seed: int | None = None, alpha: float = MISFIT_ALPHA) -> CriticismResult:
+def criticise_fit(result, n_draws: int = N_DRAWS, seed: int | None = None, alpha: float = MISFIT_ALPHA,
+                  statistics=STATISTICS) -> CriticismResult:
     """:func:`posterior_predictive_check` of a :class:`~vida_bayes.fit.run.FitResult`'s posterior draws.
 
     ``n_draws`` draws are picked from the posterior (with replacement only if
@@ -455,7 +503,8 @@ def criticise_fit(result, n_draws: int = N_DRAWS, seed: int | None = None, alpha
     reps = tapered_periodograms(x)
     with np.errstate(invalid="ignore", divide="ignore"):
         share = np.median(force / lam, axis=0)
-    return posterior_predictive_check(model.power, lam, reps, model.spectrum.freq, alpha, band_bins=signal_bins(share))
+    return posterior_predictive_check(model.power, lam, reps, model.spectrum.freq, alpha, band_bins=signal_bins(share),
+                                      statistics=statistics)
 
 
 def signal_bins(share, threshold: float = SIGNAL_SHARE, min_bins: int = 4 * MIN_BAND_BINS):
