@@ -417,13 +417,7 @@ def posterior_predictive_check(power, lam, replicates, freq, alpha: float = MISF
         rep = replicates / lam
     a, b = (0, len(power)) if band_bins is None else (int(band_bins[0]), int(band_bins[1]))
     bands = _band_discrepancies(obs[:, a:b], rep[:, a:b], np.asarray(freq, dtype=float)[a:b], n_bands, min_bins)
-    t_obs = {"band_max": bands["max_obs"], "band_sq": bands["sq_obs"], "cvm": cvm_exponential(obs),
-             "freq_corr": frequency_correlation(obs[:, a:b])}
-    t_rep = {"band_max": bands["max_rep"], "band_sq": bands["sq_rep"], "cvm": cvm_exponential(rep),
-             "freq_corr": frequency_correlation(rep[:, a:b])}
-    for t in (t_obs, t_rep):  # a non-finite discrepancy (lambda = 0 somewhere) is as extreme as can be
-        for k in t:
-            t[k] = np.where(np.isfinite(t[k]), t[k], np.inf)
+    t_obs, t_rep = (_discrepancies(r, a, b, bands[f"max_{w}"], bands[f"sq_{w}"]) for r, w in ((obs, "obs"), (rep, "rep")))
     p_values = {k: float(np.mean(t_rep[k] >= t_obs[k])) for k in CANDIDATES}
     tail_obs = np.min([_tail(t_rep[k], t_obs[k]) for k in statistics], axis=0)
     tail_rep = np.min([_tail(t_rep[k], t_rep[k]) for k in statistics], axis=0)
@@ -441,6 +435,14 @@ def posterior_predictive_check(power, lam, replicates, freq, alpha: float = MISF
         n_draws=S, statistics=stats, scan_edges_hz=bands["scan_edges"], scan_ratio=np.exp(np.median(bands["scan_obs"], axis=0)),
         scan_deviation=np.median(bands["scan_dev"], axis=0),
     )
+
+
+def _discrepancies(ratio, a, b, band_max, band_sq) -> dict:
+    """Every discrepancy (:data:`CANDIDATES`) of the residuals ``ratio`` (S, M), the band ones given; non-finite
+    ones (``lambda = 0`` somewhere) as extreme as can be."""
+    t = {"band_max": band_max, "band_sq": band_sq, "cvm": cvm_exponential(ratio),
+         "freq_corr": frequency_correlation(ratio[:, a:b])}
+    return {k: np.where(np.isfinite(v), v, np.inf) for k, v in t.items()}
 
 
 def _band_discrepancies(obs, rep, freq, n_bands, min_bins) -> dict:
