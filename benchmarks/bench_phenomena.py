@@ -236,6 +236,8 @@ def cdip(tmp: Path):
             "tp_visible_record": float(1 / f[np.argmax(spec)]),
             **{k: s["parameters"][k] for k in ("wave_height_significant", "wave_period_peak", "jonswap_hs", "jonswap_tp",
                                                "omega0", "zeta")},
+            "criticism": {k: s["criticism"][k] for k in ("p_value", "p_values", "misfit")},
+            "misfit_warnings": [w for w in s["warnings"] if w.startswith("model misfit:")],
         }
     return out
 
@@ -301,18 +303,22 @@ def main():
                  f"frequency). Buoy's own figures over the record: H_s {c['hs_buoy'][0]:.2f}–{c['hs_buoy'][1]:.2f} m, "
                  f"T_p {c['tp_buoy'][0]:.1f}–{c['tp_buoy'][1]:.1f} s; 4 std(eta) of the stretch used: {c['hs_4std_record']:.2f} m.", "",
                  "| prior on omega0 (rad/s) | omega0 (truth 0.6) | zeta (truth 0.15) | H_s over the visible band (m) | same, from the record | "
-                 "peak period (s) | same, from the record | JONSWAP H_s (m) | JONSWAP T_p (s) |",
-                 "|---|---|---|---|---|---|---|---|---|"]
+                 "peak period (s) | same, from the record | JONSWAP H_s (m) | JONSWAP T_p (s) | model check p | misfit warning |",
+                 "|---|---|---|---|---|---|---|---|---|---|---|"]
         for label, r in c["fits"].items():
             lines.append(f"| {label}: {r['prior'][0]:g}–{r['prior'][1]:g} | {q(r['omega0'], '{:.3f}')} | {q(r['zeta'], '{:.3f}')} | "
                          f"{q(r['wave_height_significant'])} | {r['hs_visible_record']:.2f} | {q(r['wave_period_peak'], '{:.1f}')} | "
-                         f"{r['tp_visible_record']:.1f} | {q(r['jonswap_hs'])} | {q(r['jonswap_tp'], '{:.1f}')} |")
+                         f"{r['tp_visible_record']:.1f} | {q(r['jonswap_hs'])} | {q(r['jonswap_tp'], '{:.1f}')} | "
+                         f"{r['criticism']['p_value']:.3g} (freq_corr {r['criticism']['p_values']['freq_corr']:.3g}) | "
+                         f"{'**fired**' if r['misfit_warnings'] else 'no'} |")
         lines += ["", "Posterior 5 % / 50 % / 95 %. The visible band is where the hull's moment is at least 30 % of its "
                   f"maximum ({c['fits']['wide']['visible_band_hz'][0]:.3f}–{c['fits']['wide']['visible_band_hz'][1]:.3f} Hz "
                   "for the wide prior). The sea is bimodal (an 18.7 s swell and a broad wind sea around 10 s): under the wide "
                   "prior the fit takes the narrow swell peak for the resonance (the paper's identifiability assumption, no "
                   "salient force feature near omega0, fails), and the wave period comes out wrong; with the pitch period known "
-                  "to ±30 % the single-peaked JONSWAP shape is stretched over both seas, which biases the resonance a little.", ""]
+                  "to ±30 % the single-peaked JONSWAP shape is stretched over both seas, which biases the resonance a little. "
+                  "Model check: the periodogram's posterior predictive check every fit runs (`summary.json` `criticism`; "
+                  "the warning fires when its p < 0.01).", ""]
         write("cdip", lines)
     for path in written:
         print(f"wrote {path}", file=sys.stderr)

@@ -1,7 +1,8 @@
 """Real seas (issue 28): the misfit check's false alarms and power, and boats on the real CDIP 067 record.
 
     python benchmarks/real_seas.py false-alarm --card generic_oscillator --sims 40 [--seed 2028]
-    python benchmarks/real_seas.py false-alarm --card sailboat_pitch --sims 12
+    python benchmarks/real_seas.py false-alarm --card sailboat_pitch --sims 30 [--first 15]
+    python benchmarks/real_seas.py false-alarm --card cantilever_tree --sims 40
     python benchmarks/real_seas.py two-mode --sims 10          # generic card, a second mode it cannot describe
     python benchmarks/real_seas.py bimodal --sims 3            # sailboat_pitch on a synthetic Ochi-Hubble sea
     python benchmarks/real_seas.py cdip [--cases 12]           # boats driven by the real buoy record
@@ -42,7 +43,7 @@ OUT = ROOT / "reports" / "real_seas"
 #: Each fit's record and posterior draws (not committed: ~1 MB each), so that the check can be rerun
 #: without refitting (``recheck``).
 FITS = Path(tempfile.gettempdir()) / "real_seas_fits"
-DURATION = {"generic_oscillator": (60.0, 30.0), "sailboat_pitch": (180.0, 10.0), "sailboat_roll": (180.0, 10.0)}
+DURATION = {"generic_oscillator": (60.0, 30.0), "cantilever_tree": (60.0, 30.0), "sailboat_pitch": (180.0, 10.0), "sailboat_roll": (180.0, 10.0)}
 
 
 def _done(part: str) -> set:
@@ -138,6 +139,10 @@ def compare(sea_spectrum: str = "ochi_hubble"):
     (OUT / f"compare_{sea_spectrum}.json").write_text(json.dumps(out, indent=1))
 
 
+#: The check's statistics before ``freq_corr`` was added (for the before/after columns).
+WITHOUT_FREQ_CORR = ("band_max", "band_sq", "cvm")
+
+
 def recheck(part: str):
     """The check again on the saved records and draws (after a change to it), without refitting.
 
@@ -152,8 +157,11 @@ def recheck(part: str):
         if not path.is_file():
             print(f"{part} {r['key']}: no saved draws, left as it was", file=sys.stderr)
             continue
-        crit = criticise_fit(_rebuild(path))
+        fit = _rebuild(path)
+        crit = criticise_fit(fit)
         new = _criticism_record(crit)
+        # the same draws and replicates, combined without freq_corr: the check as it was before it
+        new["p_value_without_freq_corr"] = criticise_fit(fit, statistics=WITHOUT_FREQ_CORR).p_value
         r.setdefault("criticism_before_recheck", {k: r.get(k) for k in new})
         r.update(new)
         if "criticism" in r:
@@ -162,8 +170,10 @@ def recheck(part: str):
     (OUT / f"{part}.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
 
 
-def false_alarm(card_name: str, n_sims: int, seed: int, part: str | None = None, second_mode: bool = False):
-    """The card's calibration design (optionally with a second mode added to the record)."""
+def false_alarm(card_name: str, n_sims: int, seed: int, part: str | None = None, second_mode: bool = False,
+                first: int = 0):
+    """The card's calibration design (optionally with a second mode added to the record), simulations
+    ``first .. n_sims - 1`` (so that a second process can take the upper half of the list)."""
     from vida_bayes.calibration._sim import simulation_seeds
     from vida_bayes.cards import load_card
     from vida_bayes.simulate import simulate_oscillator, white_psd
@@ -172,10 +182,9 @@ def false_alarm(card_name: str, n_sims: int, seed: int, part: str | None = None,
     part = part or f"false_alarm_{card_name}"
     card = load_card(card_name)
     duration, fps = DURATION[card_name]
-    done = _done(part)
-    for i in range(n_sims):
+    for i in range(first, n_sims):
         key = f"{seed}:{i}"
-        if key in done:
+        if key in _done(part):
             continue
         t0 = time.perf_counter()
         sim_rng, fit_seed, _ = simulation_seeds(seed, i)
@@ -392,7 +401,10 @@ def report():
              "Produced by `benchmarks/real_seas.py` (commands under each table) from the records in "
              "`reports/real_seas/*.jsonl`. The check: `vida_bayes/fit/criticism.py` (a posterior predictive check of "
              "the tapered periodogram's residuals I/λ, 400 draws, each with a replicated periodogram simulated as a "
-             "Gaussian record of the model's autocovariance and tapered like the data; flagged when p < 0.01).", ""]
+             "Gaussian record of the model's autocovariance and tapered like the data; min-p of band_max, band_sq, cvm "
+             "and freq_corr; flagged when p < 0.01). Every p-value below is the check's on the fit's saved draws "
+             "(`recheck`), so all parts use the same check; \"without freq_corr\" is the same check combining only "
+             "the three statistics it had before.", ""]
     notes = OUT / "notes.md"
     if notes.is_file():
         lines += [notes.read_text().strip(), ""]
@@ -402,11 +414,14 @@ def report():
             continue
         p = np.array([r["p_value"] for r in recs])
         fired = int(sum(r["misfit"] for r in recs))
+        before = [r["p_value_without_freq_corr"] < 0.01 for r in recs if "p_value_without_freq_corr" in r]
         lines += [f"## False alarms: `{card}` on its own model ({len(recs)} simulations)", "",
                   f"Warning fired on **{fired} of {len(recs)}** ({fired / len(recs):.1%}); posterior predictive p-values: "
                   f"min {p.min():.3f}, 5 % {np.quantile(p, 0.05):.3f}, median {np.median(p):.3f}; below 0.05: "
                   f"{int(np.sum(p < 0.05))}. Per statistic, below 0.01: "
-                  + ", ".join(f"{k} {int(sum(r['p_values'][k] < 0.01 for r in recs))}" for k in ("band_max", "band_sq", "cvm"))
+                  + ", ".join(f"{k} {int(sum(r['p_values'][k] < 0.01 for r in recs))}"
+                              for k in ("band_max", "band_sq", "cvm", "freq_corr") if k in recs[0]["p_values"])
+                  + (f". Without freq_corr: fired on {int(sum(before))} of {len(before)}" if before else "")
                   + f". f0 and ζ both inside their 90 % intervals in {int(sum(r['covered'] for r in recs))} of {len(recs)}. "
                   f"Mean time per simulation (fit + check) {np.mean([r['elapsed_s'] for r in recs]):.0f} s.", "",
                   f"Command: `nice -n 10 .venv/bin/python benchmarks/real_seas.py false-alarm --card {card} --sims {len(recs)}`", ""]
@@ -435,22 +450,26 @@ def report():
             continue
         lines += [f"## {title} ({len(recs)} cases)", "",
                   "| boat | axis, L × B × d (m) | segment | f0 truth (Hz) | f0 5 / 50 / 95 % | in? | ζ truth | ζ 5 / 50 / 95 % | in? "
-                  "| band H_s truth (m) | band H_s 5 / 50 / 95 % | in? | band (Hz) | p | misfit warning |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+                  "| band H_s truth (m) | band H_s 5 / 50 / 95 % | in? | band (Hz) | p without freq_corr | freq_corr p | p "
+                  "| misfit warning |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in recs:
             seg = f"{r['side']}, +{r['offset_s']} s" if "side" in r else "synthetic"
             lo, hi = r["band_true_hz"]
             lines.append(f"| {r['boat']} | {r['axis']}, {r['L']:g} × {r['B']:g} × {r['d']:g} | {seg} | {_q(r['f0_row'])} | "
                          f"{_q(r['zeta_row'])} | {_q(r['hs_band_row'])} | {lo:.3g}–{hi:.3g} | "
+                         f"{r.get('p_value_without_freq_corr', float('nan')):.3g} | "
+                         f"{r.get('p_values', {}).get('freq_corr', float('nan')):.3g} | "
                          f"{r['p_value']:.3g} | {'**fired**' if r['misfit'] else 'no'} |")
         rows = ("f0_row", "zeta_row", "hs_band_row")
         cov = {k: sum(r[k]["covered"] for r in recs) for k in rows}
         missed = [r for r in recs if not r["covered"]]
         caught = sum(r["misfit"] for r in missed)
+        caught_before = sum(r.get("p_value_without_freq_corr", 1.0) < 0.01 for r in missed)
         lines += ["", f"Covered: f0 {cov['f0_row']}/{len(recs)}, ζ {cov['zeta_row']}/{len(recs)}, band H_s "
                   f"{cov['hs_band_row']}/{len(recs)}. Cases with any of the three missed: {len(missed)}; of those, the "
-                  f"misfit warning fired in {caught}. Warning fired in {sum(r['misfit'] for r in recs)} of {len(recs)} cases "
-                  "overall.", "",
+                  f"misfit warning fired in {caught} (without freq_corr: {caught_before}). Warning fired in "
+                  f"{sum(r['misfit'] for r in recs)} of {len(recs)} cases overall.", "",
                   f"Command: `nice -n 10 .venv/bin/python benchmarks/real_seas.py {part.split('_')[0]} "
                   f"{'--cases' if part.startswith('cdip') else '--sims'} {len(recs)}"
                   f"{' --sea-spectrum ' + part[5:] if part.startswith('cdip_') else ''}`", ""]
@@ -484,7 +503,7 @@ def main():
 
     part = args[0]
     if part == "false-alarm":
-        false_alarm(opt("--card", "generic_oscillator"), opt("--sims", 40), opt("--seed", 2028))
+        false_alarm(opt("--card", "generic_oscillator"), opt("--sims", 40), opt("--seed", 2028), first=opt("--first", 0))
     elif part == "two-mode":
         false_alarm("generic_oscillator", opt("--sims", 10), opt("--seed", 2029), part="two_mode", second_mode=True)
     elif part == "bimodal":
