@@ -408,7 +408,7 @@ def report():
     notes = OUT / "notes.md"
     if notes.is_file():
         lines += [notes.read_text().strip(), ""]
-    for card in ("generic_oscillator", "sailboat_pitch", "sailboat_roll"):
+    for card in ("generic_oscillator", "cantilever_tree", "sailboat_pitch", "sailboat_roll"):
         recs = _load(f"false_alarm_{card}")
         if not recs:
             continue
