@@ -14,6 +14,7 @@ fit (`vida fit`, same settings).
 from __future__ import annotations
 
 import json
+import os
 import sys
 import tempfile
 import time
@@ -253,7 +254,8 @@ def main():
 
     def write(part, lines):
         # one fragment per part, so that a run of one part keeps the others' figures
-        lines = lines + [f"Command: `{cmd}` ({time.strftime('%Y-%m-%d')}, {time.perf_counter() - t0:.0f} s on the 2-core machine)."]
+        lines = lines + [f"Command: `{cmd}` ({time.strftime('%Y-%m-%d')}, {time.perf_counter() - t0:.0f} s on the 2-core machine, "
+                         f"1-min load {os.getloadavg()[0]:.1f} at the end)."]
         path = ROOT / "reports" / f"bench_phenomena_{part}.md"
         path.write_text(f"<!-- produced by: {cmd} -->\n" + "\n".join(lines) + "\n")
         written.append(path)
@@ -313,10 +315,11 @@ def main():
                          f"{'**fired**' if r['misfit_warnings'] else 'no'} |")
         lines += ["", "Posterior 5 % / 50 % / 95 %. The visible band is where the hull's moment is at least 30 % of its "
                   f"maximum ({c['fits']['wide']['visible_band_hz'][0]:.3f}–{c['fits']['wide']['visible_band_hz'][1]:.3f} Hz "
-                  "for the wide prior). The sea is bimodal (an 18.7 s swell and a broad wind sea around 10 s): under the wide "
-                  "prior the fit takes the narrow swell peak for the resonance (the paper's identifiability assumption, no "
-                  "salient force feature near omega0, fails), and the wave period comes out wrong; with the pitch period known "
-                  "to ±30 % the single-peaked JONSWAP shape is stretched over both seas, which biases the resonance a little. "
+                  "for the wide prior). The sea is bimodal (an 18.7 s swell and a broad wind sea around 10 s), which the "
+                  "single-peaked JONSWAP cannot describe: where a fit takes the narrow swell peak for the resonance (the "
+                  "paper's identifiability assumption, no salient force feature near omega0, fails) omega0 and the wave "
+                  "period come out far off; where it finds the resonance, the JONSWAP shape is stretched over both seas, which "
+                  "biases omega0 and zeta. "
                   "Model check: the periodogram's posterior predictive check every fit runs (`summary.json` `criticism`; "
                   "the warning fires when its p < 0.01).", ""]
         write("cdip", lines)
