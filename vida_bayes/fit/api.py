@@ -14,7 +14,7 @@ from ..cards import Card, load_card
 from ..priors import Prior
 from ..tracks_io import read_signal
 from . import results as R
-from .criticism import criticise_fit
+from .criticism import CRITICISM_FILE, criticise_fit
 from .force import force_draws as _force_draws
 from .run import FitResult, RestSpec, check_record, fit_signal
 
@@ -130,6 +130,7 @@ def _write_posterior_files(result: FitResult, stage: Path, summary: dict, t, n_f
     summary["warnings"] += R.diagnostic_warnings(params) + R.prior_dominance_warnings(result, params)
     criticism = criticise_fit(result)
     summary["criticism"] = criticism.as_dict()
+    write_text_atomic(stage / CRITICISM_FILE, criticism.table())
     if criticism.warning:
         summary["warnings"].append(criticism.warning)
     with atomic_path(stage / "posterior.nc") as tmp:

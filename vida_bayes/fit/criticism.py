@@ -29,8 +29,20 @@ those of replicated periodograms, one per posterior draw ``theta_s``:
   (both over the signal's band, where the oscillator and its force are at least
   half the expected power: above it the bins are tracking noise); (3)
   ``cvm``, the Cramér–von Mises distance of all ``r_k`` from ``Exp(1)``: the
-  wrong distribution.
-* **p-value.** The three are combined by their smallest tail probability
+  wrong distribution; (4) ``freq_corr``, a Ljung–Box-type portmanteau over
+  frequency, ``sum_{l=1}^{L} rho_l²`` (:data:`CORRELATION_LAGS` lags) of the
+  autocorrelation along frequency of the residuals' normal scores
+  ``Phi^-1(1 - e^-r_k)`` over the signal's band (:func:`frequency_correlation`):
+  structure in frequency.  It is there for the misfit a fitted model
+  *absorbs*: on a real sea fitted with one JONSWAP peak, the resonance, the
+  damping and the hull move until the band means agree with the data's
+  (``band_*`` see nothing), yet the residuals still run low over the trough
+  between swell and wind sea and high just below the resonance, in runs of a
+  few to tens of bins that independent ``Exp(1)`` draws do not make.  A
+  cumulative (Bartlett-type) sum of the residuals over frequency was tried
+  and does not see it: the fit removes the broad, low-order structure a
+  cumulative sum measures, not the runs.
+* **p-value.** The four are combined by their smallest tail probability
   under the replicates (the min-p statistic, calibrated by the same
   replicates), and the posterior predictive p-value is the fraction of draws
   whose replicate is at least as extreme as the data.  Below
@@ -39,7 +51,13 @@ those of replicated periodograms, one per posterior draw ``theta_s``:
 
 Posterior predictive p-values are conservative (not uniform, more often near
 0.5), so the false-alarm rate at ``alpha`` is at most about ``alpha`` on
-records the model does describe; the measured rate is in ``reports/real_seas.md``.
+records the model does describe.  With the four statistics it fired on none
+of 77 of the cards' own calibration simulations (a false-alarm rate below
+about 4 % at 95 % confidence).  The rate measured on the cards' own
+calibration simulations (generic oscillator, cantilever tree, sailboat pitch),
+the power on records with a second mode and the real-sea cases are in
+``reports/real_seas.md`` (``benchmarks/real_seas.py``); ``docs/seas.md``
+states the test.
 
 The core (:func:`posterior_predictive_check` and its helpers) takes arrays;
 :func:`criticise_fit` is the adapter from a fit's model and draws.
@@ -49,12 +67,16 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.special import ndtri
 
+from ..tracks_io import format_table
 from .likelihood import TAPER_FRACTION, debiased_kind, taper
 
 __all__ = [
     "MISFIT_ALPHA",
+    "CRITICISM_FILE",
     "CriticismResult",
+    "p_value_text",
     "frequency_bands",
     "band_log_means",
     "cvm_exponential",
@@ -64,6 +86,7 @@ __all__ = [
     "posterior_predictive_check",
     "criticise_fit",
     "plot_criticism",
+    "draw_criticism",
     "signal_bins",
     "pointwise_whittle",
     "loo_over_bins",
@@ -83,9 +106,15 @@ BAND_SCALES = (4, 8, 16, 32)
 #: The band statistics look at the bins from the first to the last where the signal (oscillator and force,
 #: posterior median) is at least this share of the expected periodogram (:func:`signal_bins`).
 SIGNAL_SHARE = 0.5
+#: The fit folder's table of the check's per-bin residuals (``vida fit`` writes it, ``vida report`` draws it).
+CRITICISM_FILE = "criticism.csv"
 #: ``SeedSequence([fit seed, CRITICISM_STREAM])`` chooses the draws and the replicates.
 CRITICISM_STREAM = 28
-STATISTICS = ("band_max", "band_sq", "cvm")
+#: The lags (bins) ``freq_corr`` sums the residuals' squared autocorrelation over.
+CORRELATION_LAGS = 10
+#: Every discrepancy the check computes; :data:`STATISTICS` are those combined into its p-value.
+CANDIDATES = ("band_max", "band_sq", "cvm", "freq_corr")
+STATISTICS = ("band_max", "band_sq", "cvm", "freq_corr")
 
 
 @dataclass
@@ -144,8 +173,7 @@ class CriticismResult:
         return float(self.scan_edges_hz[b, 0]), float(self.scan_edges_hz[b, 1]), float(self.scan_ratio[b])
 
     def p_text(self) -> str:
-        floor = 1.0 / self.n_draws
-        return f"p < {floor:.2g}" if self.p_value < floor else f"p = {self.p_value:.3g}"
+        return p_value_text(self.p_value, self.n_draws)
 
     @property
     def warning(self) -> str | None:
@@ -158,14 +186,38 @@ class CriticismResult:
                 f"{lo:.3g}-{hi:.3g} Hz, where the power is {ratio:.2g} times the model's): the intervals assume "
                 "the card's model and may be wrong")
 
+    def table(self) -> str:
+        """CSV text of the per-bin arrays the figure draws: ``freq_hz`` (Hz), ``residual`` and ``replicate_residual``."""
+        return format_table({"freq_hz": self.freq_hz, "residual": self.residuals,
+                             "replicate_residual": self.replicate_residuals})
+
+    @classmethod
+    def from_saved(cls, saved: dict, table: dict) -> "CriticismResult":
+        """The result again from its :meth:`as_dict` (``summary.json``'s ``criticism``) and :meth:`table` columns.
+
+        Enough for :func:`draw_criticism` and :attr:`warning`; the scanned bands are not saved, so the worst
+        band is the saved one.
+        """
+        bands = saved["bands"]
+        lo, hi = saved["worst_band_hz"]
+        return cls(p_value=float(saved["p_value"]), p_values=dict(saved["p_values"]), alpha=float(saved["alpha"]),
+                   freq_hz=np.asarray(table["freq_hz"], float), residuals=np.asarray(table["residual"], float),
+                   replicate_residuals=np.asarray(table["replicate_residual"], float),
+                   band_edges_hz=np.asarray(bands["edges_hz"], float), band_ratio=np.asarray(bands["observed_ratio"], float),
+                   band_replicate_q05=np.asarray(bands["replicated_q05"], float),
+                   band_replicate_q95=np.asarray(bands["replicated_q95"], float), n_draws=int(saved["n_draws"]),
+                   statistics=dict(saved.get("statistics") or {}), scan_edges_hz=np.array([[lo, hi]], float),
+                   scan_ratio=np.array([saved["worst_band_ratio"]], float), scan_deviation=np.ones(1))
+
     def as_dict(self) -> dict:
-        """JSON-ready summary (no per-bin arrays)."""
+        """JSON-ready summary (no per-bin arrays: those are :meth:`table`)."""
         lo, hi, ratio = self.worst_band()
         return {
             "test": ("posterior predictive check of the tapered periodogram's residuals I/lambda: min-p of "
-                     "band_max (log band means, scanned over 4-32 log-spaced bands), band_sq (16 bands) and cvm "
-                     "(Cramér-von Mises against Exp(1)); replicates are Gaussian records of the model's "
-                     "autocovariance, tapered as the data"),
+                     "band_max (log band means, scanned over 4-32 log-spaced bands), band_sq (16 bands), cvm "
+                     f"(Cramér-von Mises against Exp(1)) and freq_corr (squared autocorrelation along frequency "
+                     f"of the residuals' normal scores, lags 1-{CORRELATION_LAGS}); replicates are Gaussian records of "
+                     "the model's autocovariance, tapered as the data"),
             "p_value": float(self.p_value),
             "p_values": {k: float(v) for k, v in self.p_values.items()},
             "alpha": float(self.alpha),
@@ -181,6 +233,12 @@ class CriticismResult:
             "worst_band_hz": [lo, hi],
             "worst_band_ratio": ratio,
         }
+
+
+def p_value_text(p: float, n_draws: int) -> str:
+    """``"p = 0.123"``, or ``"p < 0.0025"`` below the resolution ``1 / n_draws`` of a p-value from ``n_draws`` replicates."""
+    floor = 1.0 / max(int(n_draws), 1)
+    return f"p < {floor:.2g}" if p < floor else f"p = {p:.3g}"
 
 
 # -- the core: arrays in, arrays out ------------------------------------------------------------
@@ -238,6 +296,28 @@ def cvm_exponential(ratio) -> np.ndarray:
     u = -np.expm1(-r)
     grid = (2 * np.arange(1, m + 1) - 1) / (2.0 * m)
     return 1.0 / (12 * m) + np.sum((u - grid) ** 2, axis=-1)
+
+
+def normal_scores(ratio) -> np.ndarray:
+    """``Phi^-1(1 - exp(-r))``: residuals that are ``Exp(1)`` become standard normal (clipped at 1e-12 tails)."""
+    u = np.clip(-np.expm1(-np.asarray(ratio, dtype=float)), 1e-12, 1 - 1e-12)
+    return ndtri(u)
+
+
+def frequency_correlation(ratio, lags: int = CORRELATION_LAGS) -> np.ndarray:
+    """Ljung–Box-type portmanteau over frequency: ``sum_{l=1}^{L} rho_l²`` of each row of ``ratio`` (..., M).
+
+    ``rho_l`` is the lag-``l`` autocorrelation, along frequency, of the residuals' normal scores
+    (:func:`normal_scores`; rank-like, so that a few tiny ``r_k`` do not dominate as their logarithms
+    would).  Residuals of a model that describes the record are nearly independent from bin to bin
+    (the taper correlates neighbours a little, and the replicates carry the same); a shape the model
+    misses over a few bins, or a record whose power changes during it, makes neighbours alike.
+    """
+    z = normal_scores(ratio)
+    z = z - z.mean(axis=-1, keepdims=True)
+    den = np.maximum(np.sum(z * z, axis=-1), 1e-300)
+    lags = min(int(lags), z.shape[-1] - 1)
+    return sum((np.sum(z[..., l:] * z[..., :-l], axis=-1) / den) ** 2 for l in range(1, lags + 1))
 
 
 def circulant_eigenvalues(autocov) -> np.ndarray:
@@ -302,7 +382,8 @@ def _tail(reference, values) -> np.ndarray:
 
 
 def posterior_predictive_check(power, lam, replicates, freq, alpha: float = MISFIT_ALPHA,
-                               n_bands: int = N_BANDS, min_bins: int = MIN_BAND_BINS, band_bins=None) -> CriticismResult:
+                               n_bands: int = N_BANDS, min_bins: int = MIN_BAND_BINS, band_bins=None,
+                               statistics=STATISTICS) -> CriticismResult:
     """The check on arrays: the data's periodogram, the draws' expectations and replicates.
 
     Parameters
@@ -338,20 +419,16 @@ def posterior_predictive_check(power, lam, replicates, freq, alpha: float = MISF
         rep = replicates / lam
     a, b = (0, len(power)) if band_bins is None else (int(band_bins[0]), int(band_bins[1]))
     bands = _band_discrepancies(obs[:, a:b], rep[:, a:b], np.asarray(freq, dtype=float)[a:b], n_bands, min_bins)
-    t_obs = {"band_max": bands["max_obs"], "band_sq": bands["sq_obs"], "cvm": cvm_exponential(obs)}
-    t_rep = {"band_max": bands["max_rep"], "band_sq": bands["sq_rep"], "cvm": cvm_exponential(rep)}
-    for t in (t_obs, t_rep):  # a non-finite discrepancy (lambda = 0 somewhere) is as extreme as can be
-        for k in t:
-            t[k] = np.where(np.isfinite(t[k]), t[k], np.inf)
-    p_values = {k: float(np.mean(t_rep[k] >= t_obs[k])) for k in STATISTICS}
-    tail_obs = np.min([_tail(t_rep[k], t_obs[k]) for k in STATISTICS], axis=0)
-    tail_rep = np.min([_tail(t_rep[k], t_rep[k]) for k in STATISTICS], axis=0)
+    t_obs, t_rep = (_discrepancies(r, a, b, bands[f"max_{w}"], bands[f"sq_{w}"]) for r, w in ((obs, "obs"), (rep, "rep")))
+    p_values = {k: float(np.mean(t_rep[k] >= t_obs[k])) for k in CANDIDATES}
+    tail_obs = np.min([_tail(t_rep[k], t_obs[k]) for k in statistics], axis=0)
+    tail_rep = np.min([_tail(t_rep[k], t_rep[k]) for k in statistics], axis=0)
     p = float(np.mean(tail_rep <= tail_obs))
     with np.errstate(invalid="ignore"):
         residuals = power / np.median(lam, axis=0)
     stats = {k: {"observed_median": float(np.median(t_obs[k])),
                  "replicated_q05": float(np.quantile(t_rep[k], 0.05)),
-                 "replicated_q95": float(np.quantile(t_rep[k], 0.95))} for k in STATISTICS}
+                 "replicated_q95": float(np.quantile(t_rep[k], 0.95))} for k in CANDIDATES}
     zo, zr = bands["zo"], bands["zr"]
     return CriticismResult(
         p_value=p, p_values=p_values, alpha=float(alpha), freq_hz=np.asarray(freq, dtype=float), residuals=residuals,
@@ -360,6 +437,14 @@ def posterior_predictive_check(power, lam, replicates, freq, alpha: float = MISF
         n_draws=S, statistics=stats, scan_edges_hz=bands["scan_edges"], scan_ratio=np.exp(np.median(bands["scan_obs"], axis=0)),
         scan_deviation=np.median(bands["scan_dev"], axis=0),
     )
+
+
+def _discrepancies(ratio, a, b, band_max, band_sq) -> dict:
+    """Every discrepancy (:data:`CANDIDATES`) of the residuals ``ratio`` (S, M), the band ones given; non-finite
+    ones (``lambda = 0`` somewhere) as extreme as can be."""
+    t = {"band_max": band_max, "band_sq": band_sq, "cvm": cvm_exponential(ratio),
+         "freq_corr": frequency_correlation(ratio[:, a:b])}
+    return {k: np.where(np.isfinite(v), v, np.inf) for k, v in t.items()}
 
 
 def _band_discrepancies(obs, rep, freq, n_bands, min_bins) -> dict:
@@ -402,7 +487,8 @@ def _expected_and_autocovariance(model, theta):
             np.exp(theta[:, 2]))
 
 
-def criticise_fit(result, n_draws: int = N_DRAWS, seed: int | None = None, alpha: float = MISFIT_ALPHA) -> CriticismResult:
+def criticise_fit(result, n_draws: int = N_DRAWS, seed: int | None = None, alpha: float = MISFIT_ALPHA,
+                  statistics=STATISTICS) -> CriticismResult:
     """:func:`posterior_predictive_check` of a :class:`~vida_bayes.fit.run.FitResult`'s posterior draws.
 
     ``n_draws`` draws are picked from the posterior (with replacement only if
@@ -421,7 +507,8 @@ def criticise_fit(result, n_draws: int = N_DRAWS, seed: int | None = None, alpha
     reps = tapered_periodograms(x)
     with np.errstate(invalid="ignore", divide="ignore"):
         share = np.median(force / lam, axis=0)
-    return posterior_predictive_check(model.power, lam, reps, model.spectrum.freq, alpha, band_bins=signal_bins(share))
+    return posterior_predictive_check(model.power, lam, reps, model.spectrum.freq, alpha, band_bins=signal_bins(share),
+                                      statistics=statistics)
 
 
 def signal_bins(share, threshold: float = SIGNAL_SHARE, min_bins: int = 4 * MIN_BAND_BINS):
@@ -439,17 +526,25 @@ def signal_bins(share, threshold: float = SIGNAL_SHARE, min_bins: int = 4 * MIN_
 
 
 def plot_criticism(crit: CriticismResult, fig=None):
-    """The check's figure: residuals against frequency with the bands, and their distribution against Exp(1).
-
-    Left: ``I_k / lambda_k`` (points, log scales), the data's band means (line)
-    and the replicates' 90 % range of the band means (shaded); right: the
-    residuals' quantiles against ``Exp(1)``'s, with one replicate's for
-    comparison.  Returns the matplotlib figure (a new one unless ``fig`` is given).
-    """
+    """The check's figure (:func:`draw_criticism`) on a new matplotlib figure (or ``fig``); returns the figure."""
     import matplotlib.pyplot as plt
 
     fig = fig or plt.figure(figsize=(9, 3.4))
     ax1, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.6, 1]})
+    draw_criticism(crit, ax1, ax2)
+    fig.tight_layout()
+    return fig
+
+
+def draw_criticism(crit: CriticismResult, ax_freq, ax_qq) -> None:
+    """Residuals against frequency with the bands (``ax_freq``), and their distribution against Exp(1) (``ax_qq``).
+
+    Left: ``I_k / lambda_k`` (points, log scales), the data's band means (line)
+    and the replicates' 90 % range of the band means (shaded); right: the
+    residuals' quantiles against ``Exp(1)``'s, with one replicate's for
+    comparison (what the model expects).
+    """
+    ax1, ax2 = ax_freq, ax_qq
     f = crit.freq_hz
     ax1.loglog(f, crit.residuals, ".", ms=2, color="0.55", label="I / λ (posterior median λ)")
     e = crit.band_edges_hz
@@ -458,7 +553,7 @@ def plot_criticism(crit: CriticismResult, fig=None):
     ax1.step(e, np.append(crit.band_ratio, crit.band_ratio[-1]), where="post", color="C3", label="band mean, data")
     ax1.axhline(1.0, color="k", lw=0.6)
     ax1.set_xlabel("frequency (Hz)")
-    ax1.set_ylabel("standardised residual")
+    ax1.set_ylabel("standardised residual I / λ")
     ax1.set_title(f"posterior predictive check: {crit.p_text()}", fontsize=9)
     ax1.legend(fontsize=7, loc="lower left")
     m = len(crit.residuals)
@@ -470,8 +565,6 @@ def plot_criticism(crit: CriticismResult, fig=None):
     ax2.set_xlabel("Exp(1) quantile")
     ax2.set_ylabel("residual quantile")
     ax2.legend(fontsize=7)
-    fig.tight_layout()
-    return fig
 
 
 # -- comparing models of the same record -----------------------------------------------------------------
