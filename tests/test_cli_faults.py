@@ -24,14 +24,14 @@ from vida_bayes.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 PY = sys.executable
-QUICK = {"max_steps = 30000": "max_steps = 100", "min_steps = 1000": "min_steps = 100",
-         "check_every = 250": "check_every = 100", "n_starts = 12": "n_starts = 2"}
+QUICK = {"max_steps = 30000": "max_steps = 100", "min_steps = 250": "min_steps = 100",
+         "check_every = 100": "check_every = 100", "n_starts = 12": "n_starts = 2"}
 
 
 def _quick_card(tmp: Path, name="generic_oscillator") -> Path:
     text = (ROOT / "models" / f"{name}.toml").read_text()
     if "min_steps" not in text:
-        text = text.replace("[sampler]\n", "[sampler]\nmin_steps = 1000\ncheck_every = 250\nn_starts = 12\n", 1)
+        text = text.replace("[sampler]\n", "[sampler]\nmin_steps = 250\ncheck_every = 100\nn_starts = 12\n", 1)
     for a, b in QUICK.items():
         text = text.replace(a, b)
     p = tmp / f"{name}_quick.toml"

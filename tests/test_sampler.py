@@ -359,3 +359,64 @@ def test_the_fit_s_sampler_on_the_prior_alone_returns_the_prior_the_calibration_
     assert ok != broken, (u.mean(), np.quantile(u, 0.9), ratio)
 
 
+
+
+def _kept_draws(chain, n):
+    """The draws of an ``n``-step main run that the fit keeps (burn-in, thinning), with ``ln zeta`` appended."""
+    from vida_bayes.fit.sampler import burn_and_thin
+
+    tau = _autocorr_time(chain[:n][n // 4 :])
+    burn, thin = burn_and_thin(tau, n)
+    draws = chain[burn:n:thin]
+    return np.concatenate([draws, draws[..., 1:2] - draws[..., :1]], axis=2), tau
+
+
+def banana_log_prob(x):
+    """A curved ridge (x1 bends with x0²): the Student-t proposal fits it poorly, tau is 15-50 steps."""
+    x = np.atleast_2d(x)
+    bent = x[:, 1] - 1.5 * (x[:, 0] ** 2 - 1.0)
+    return -0.5 * (x[:, 0] ** 2 + bent**2 / 0.25 + x[:, 2] ** 2)
+
+
+def _run_to_the_rule(log_prob, seed):
+    from vida_bayes.cards import SamplerSettings
+    from vida_bayes.fit.sampler import run_emcee
+
+    # tau_multiple = 5: the R-hat and ESS targets, not the chain's length in tau, decide here
+    settings = SamplerSettings(min_steps=100, max_steps=20000, check_every=100, ess_target=400.0, tau_multiple=5.0)
+    p0 = MEAN + 0.3 * np.random.default_rng(seed).standard_normal((16, 3))
+    return run_emcee(log_prob, p0, settings, seed=seed, progress=False), settings
+
+
+@pytest.mark.parametrize("target", ["gaussian", "banana"])
+def test_the_stopping_rule_stops_at_the_first_check_that_meets_the_r_hat_and_ess_targets(target):
+    """The run stops never before every R-hat ≤ 1.01 and bulk ESS ≥ 1.25 × ess_target on the kept
+    draws, and one check earlier it had not met the rule (it aims at the target, not past it); the
+    easy Gaussian stops long before the old 1,000-step minimum, the banana runs longer."""
+    from vida_bayes.fit.sampler import ESS_MARGIN, _max_rhat, _min_ess
+
+    run, settings = _run_to_the_rule({"gaussian": gaussian_log_prob, "banana": banana_log_prob}[target], seed=7)
+    assert run.converged and not run.cap_hit
+    assert run.n_steps < 1000 if target == "gaussian" else run.n_steps > 1000
+    draws, _ = _kept_draws(run.chain, run.n_steps)
+    assert _max_rhat(draws) <= 1.01
+    assert _min_ess(draws) >= ESS_MARGIN * settings.ess_target
+    # one check earlier: some part of the rule failed
+    m = run.n_steps - settings.check_every
+    earlier, tau = _kept_draws(run.chain, m)
+    tau_prev = _autocorr_time(run.chain[: m - settings.check_every][(m - settings.check_every) // 4 :])
+    stable = abs(np.max(tau) - np.max(tau_prev)) <= settings.tau_rtol * np.max(tau)
+    met = (m >= settings.min_steps and m >= settings.tau_multiple * np.max(tau) and stable
+           and _max_rhat(earlier) <= 1.01 and _min_ess(earlier) >= ESS_MARGIN * settings.ess_target)
+    assert not met
+
+
+def test_the_stopping_rule_respects_the_cap_when_the_ess_target_is_out_of_reach():
+    from vida_bayes.cards import SamplerSettings
+    from vida_bayes.fit.sampler import run_emcee
+
+    settings = SamplerSettings(min_steps=100, max_steps=300, check_every=100, ess_target=1e6)
+    p0 = MEAN + 0.3 * np.random.default_rng(6).standard_normal((16, 3))
+    run = run_emcee(gaussian_log_prob, p0, settings, seed=6, progress=False)
+    assert run.n_steps == 300 and run.chain.shape[0] == 300
+    assert run.cap_hit and not run.converged

@@ -46,11 +46,12 @@ _SPECTRUM_KEYS = {"kind", "n_knots", "min_spacing_octaves", "level", "step_sd", 
 _REST_KEYS = {"kind", "prior"}
 _SAMPLER_DEFAULTS = {
     "n_walkers": 24,
-    "min_steps": 1000,
+    "min_steps": 250,
     "max_steps": 30000,
-    "check_every": 250,
+    "check_every": 100,
     "tau_multiple": 50.0,
     "tau_rtol": 0.05,
+    "ess_target": 400.0,
     "n_starts": 12,
     "screen_draws": 0,
 }
@@ -63,11 +64,14 @@ class SamplerSettings:
     """How long and how widely emcee runs (``[sampler]`` in a card)."""
 
     n_walkers: int = 24
-    min_steps: int = 1000
+    min_steps: int = 250
     max_steps: int = 30000
-    check_every: int = 250
+    check_every: int = 100
     tau_multiple: float = 50.0
     tau_rtol: float = 0.05
+    #: bulk ESS every reported parameter must reach (the rule asks for ``ESS_MARGIN`` times it);
+    #: see :func:`vida_bayes.fit.sampler.sample`
+    ess_target: float = 400.0
     n_starts: int = 12
     #: prior draws screened for extra optimiser starts (0: none); see :func:`vida_bayes.fit.run.screened_starts`
     screen_draws: int = 0

@@ -169,6 +169,10 @@ class OscillatorModel:
         ll = self.likelihood.log_likelihood(theta, self.log_gain)
         return ll + self.phenomenon.extra_loglike(self, theta)
 
+    def scalar_coordinates(self) -> np.ndarray:
+        """Indices of the coordinates ``summary.json`` reports as parameters: all but the force spectrum's knots."""
+        return np.r_[0 : len(BASE_NAMES), self.n_base : self.ndim]
+
     def floor_coordinates(self):
         """The :class:`~vida_bayes.fit.proposals.FloorCoordinates` the sampler works in, or ``None``.
 

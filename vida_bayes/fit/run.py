@@ -290,8 +290,8 @@ def posterior_draws(model: OscillatorModel, run: SamplerRun, settings):
         warnings.append("most walkers were stuck: the posterior is probably multimodal; treat the result with care")
     if run.cap_hit:
         warnings.append(
-            f"sampler stopped at the cap of {run.n_steps} steps before the chain was {settings.tau_multiple:g} "
-            f"autocorrelation times long (tau = {float(np.nanmax(run.tau)):.0f} steps); raise sampler.max_steps for a "
+            f"sampler stopped at the cap of {run.n_steps} steps before every r_hat was <= 1.01 and every bulk ESS "
+            f">= {settings.ess_target:g} (tau = {float(np.nanmax(run.tau)):.0f} steps); raise sampler.max_steps for a "
             "reliable posterior"
         )
     decays = resonance_decays(float(np.median(np.exp(run.chain[run.burn_in :, :, 1]))), model.n, model.dt)

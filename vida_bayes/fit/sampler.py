@@ -10,10 +10,11 @@
   independence Metropolis–Hastings proposals (as many as their measured
   acceptance justifies, :func:`independence_weight`) with differential-evolution
   moves (``DEMove``, ``DESnookerMove``; DE alone gave τ of 40–50 steps on 11
-  parameters, the mixture 5–15).  It runs in chunks until the integrated
-  autocorrelation time is stable and the chain is ``tau_multiple`` times
-  longer than it (and R-hat ≤ 1.01), up to a cap.  Burn-in and thinning come
-  from ``tau``.  Where the model offers :class:`~.proposals.FloorCoordinates` it samples
+  parameters, the mixture 5–15).  It runs in chunks of ``check_every`` steps
+  until the draws it would return reach the targets the summary reports:
+  every coordinate's R-hat ≤ 1.01 and bulk ESS ≥ ``ESS_MARGIN × ess_target``
+  (and the integrated autocorrelation time is stable, the chain ≥
+  ``tau_multiple`` τ), up to a cap.  Burn-in and thinning come from ``tau``.  Where the model offers :class:`~.proposals.FloorCoordinates` it samples
   in them (a straight line where the noise floor's split is an L in ``theta``)
   and returns the chain in ``theta``.
 * :func:`find_stuck_walkers` — walkers whose mean log-probability stays far
@@ -246,7 +247,7 @@ def initial_ball(log_prob, center, cov, n_walkers: int, rng: np.random.Generator
     return np.array(out[:n_walkers])
 
 
-#: Longest warm-up, in stages of ``min(check_every, WARMUP_STAGE_STEPS)`` steps (it usually ends after two).
+#: Longest warm-up, in stages of ``min(max_steps, WARMUP_STAGE_STEPS)`` steps (it usually ends after two).
 MAX_WARMUP_STAGES = 8
 WARMUP_STAGE_STEPS = 250
 
@@ -281,6 +282,8 @@ class WarmUp:
     n_reset: int
     #: the Student-t fitted to the last stage's ensemble (the next stage compares its own with it)
     proposal_fit: object = None
+    #: coordinates whose R-hat the stopping rule checks (the model's ``scalar_coordinates``; ``None``: all)
+    reported: np.ndarray | None = None
 
 
 def warm_up(log_prob, p0, settings, seed: int) -> WarmUp:
@@ -293,6 +296,7 @@ def warm_up(log_prob, p0, settings, seed: int) -> WarmUp:
     import emcee
 
     n_walkers, ndim = p0.shape
+    reported = log_prob.scalar_coordinates() if hasattr(log_prob, "scalar_coordinates") else None
     # where the model has them, sample in coordinates that straighten the noise-floor ridge
     coords = log_prob.floor_coordinates() if hasattr(log_prob, "floor_coordinates") else None
     floor = None
@@ -301,8 +305,8 @@ def warm_up(log_prob, p0, settings, seed: int) -> WarmUp:
         p0 = coords.to_sampling(p0)
         floor = coords.split_move(ndim)
     state = emcee.State(p0, random_state=np.random.RandomState(seed % (2**32)).get_state())
-    warm = WarmUp(log_prob, state, coords, floor, None, 0.0, 0.0, 0)
-    stage_steps = min(settings.check_every, WARMUP_STAGE_STEPS)
+    warm = WarmUp(log_prob, state, coords, floor, None, 0.0, 0.0, 0, reported=reported)
+    stage_steps = min(settings.max_steps, WARMUP_STAGE_STEPS)
     with _InterruptsBetweenSteps() as interrupts:
         for stage in range(MAX_WARMUP_STAGES):
             previous, fitted, n_stuck = _warm_up_stage(warm, stage, stage_steps, seed, interrupts)
@@ -349,10 +353,10 @@ def _warm_up_stage(warm: WarmUp, stage: int, stage_steps: int, seed: int, interr
 def run_emcee(
     log_prob, p0, settings, seed: int, progress: bool = True, label: str = "vida fit", rhat_target: float = 1.01
 ) -> SamplerRun:
-    """Sample until the autocorrelation time is stable and the chain ≥ ``tau_multiple`` τ, or the cap.
+    """Sample until the kept draws reach R-hat ≤ ``rhat_target`` and the ESS target (:func:`sample`), or the cap.
 
     :func:`warm_up`, then :func:`sample`.  A discarded warm-up in stages of
-    ``min(check_every, WARMUP_STAGE_STEPS)`` steps (differential evolution
+    ``min(max_steps, WARMUP_STAGE_STEPS)`` steps (differential evolution
     first, then the mixture) re-seeds stranded walkers and refits the
     :class:`StudentTProposal` to the ensemble until two stages agree (at most
     :data:`MAX_WARMUP_STAGES`); the main run then mixes its independence
@@ -366,19 +370,26 @@ def run_emcee(
     p0 : ndarray, shape (W, D)
         Initial walker positions.
     settings : SamplerSettings
-        ``min_steps``, ``max_steps``, ``check_every``, ``tau_multiple``, ``tau_rtol``.
+        ``min_steps``, ``max_steps``, ``check_every``, ``tau_multiple``, ``tau_rtol``, ``ess_target``.
     seed : int
         Seed for emcee's random state (reproducible runs).
     rhat_target : float
-        Also require the rank-normalised split R-hat (ArviZ, walkers as chains)
-        of the first three coordinates (``omega0``, ``gamma``, ``sigma_noise``)
-        to be at most this.
+        The rank-normalised split R-hat (ArviZ, walkers as chains) every
+        coordinate must reach (see :func:`_converged`).
     """
     return sample(warm_up(log_prob, p0, settings, seed), settings, progress, label, rhat_target)
 
 
 def sample(warm: WarmUp, settings, progress: bool = False, label: str = "vida fit", rhat_target: float = 1.01) -> SamplerRun:
-    """The main run from a :func:`warm_up`, in chunks of ``check_every`` steps until :func:`_converged` or the cap."""
+    """The main run from a :func:`warm_up`, in chunks of ``check_every`` steps until :func:`_converged` or the cap.
+
+    The rule aims at the targets rather than far past them: after each chunk the draws that
+    :func:`vida_bayes.fit.run.posterior_draws` would keep are checked, and the run stops as soon as
+    every coordinate's R-hat ≤ ``rhat_target`` and bulk ESS ≥ ``ESS_MARGIN * settings.ess_target``
+    (after ``min_steps``, with the chain ≥ ``tau_multiple`` τ and τ stable).  With walkers as
+    chains R-hat ≤ 1.01 is the harder of the two: its scatter is about ``1 / (2 ESS per half-walker)``,
+    so 24 walkers need a total bulk ESS near 2,000 for it, far above the ESS target of 400.
+    """
     import emcee
 
     n_walkers, ndim = warm.state.coords.shape
@@ -401,7 +412,7 @@ def sample(warm: WarmUp, settings, progress: bool = False, label: str = "vida fi
                 if bar is not None:
                     bar.update(chunk)
                     bar.set_postfix(tau=f"{tmax:.0f}", need=f"{settings.tau_multiple * tmax:.0f}")
-                if _converged(sampler, to_theta, n, tmax, tau_prev, settings, rhat_target, bar):
+                if _converged(sampler, to_theta, n, tau, tmax, tau_prev, settings, rhat_target, bar, warm.reported):
                     converged = True
                     break
                 tau_prev = tmax
@@ -416,32 +427,53 @@ def _progress_bar(settings, label):
     return progress_bar(total=settings.max_steps, desc=label, unit="step")
 
 
-def _converged(sampler, to_theta, n, tmax, tau_prev, settings, rhat_target, bar) -> bool:
-    """The stopping rule: long enough, ``tau`` stable and R-hat of the good walkers at most ``rhat_target``."""
+#: the rule's bulk ESS is ``ESS_MARGIN`` times ``SamplerSettings.ess_target``: the checked draws are the
+#: reported ones, and the margin covers quantities the summary derives from several coordinates (a
+#: phenomenon's, the sandwich map's linear mix) and the estimator's own scatter between checks
+ESS_MARGIN = 1.25
+
+
+def _converged(sampler, to_theta, n, tau, tmax, tau_prev, settings, rhat_target, bar, reported=None) -> bool:
+    """The stopping rule: long enough, ``tau`` stable, then R-hat and bulk ESS of the draws that are kept.
+
+    The draws are those :func:`vida_bayes.fit.run.posterior_draws` keeps (burn-in and thinning of
+    :func:`burn_and_thin`, the good walkers), with ``ln gamma - ln omega0`` appended (``ln zeta`` up to
+    a constant; rank-normalised diagnostics of ``zeta`` and ``f0`` equal these): the R-hat of each
+    ``reported`` coordinate (all when ``None``) and of ``ln zeta`` at most ``rhat_target``, and every
+    coordinate's bulk ESS at least ``ESS_MARGIN * settings.ess_target``.
+    """
     # stability of the largest tau, which sets the length (per-coordinate estimates of a
     # short tau fluctuate by more than 5 % at any length)
     stable = tau_prev is not None and abs(tmax - tau_prev) <= settings.tau_rtol * tmax
     if not (n >= settings.min_steps and np.isfinite(tmax) and n >= settings.tau_multiple * tmax and stable):
         return False
-    burn = int(min(max(3 * tmax, n // 10), n // 2))
+    burn, thin = burn_and_thin(tau, n)
     post = to_theta(sampler.get_chain(discard=burn))
-    moved = np.any(np.diff(post, axis=0) != 0, axis=2).mean(axis=0)
+    moved = np.any(post[1:] != post[:-1], axis=2).mean(axis=0)
     stuck, _ = find_stuck_walkers(sampler.get_log_prob(discard=burn), moved)
     keep = np.setdiff1d(np.arange(post.shape[1]), stuck)
-    rhat = _max_rhat(post[:, keep, :3])
+    draws = post[::thin, keep]
+    draws = np.concatenate([draws, draws[..., 1:2] - draws[..., 0:1]], axis=2)
+    checked = np.arange(draws.shape[2]) if reported is None else np.r_[np.asarray(reported, dtype=int), draws.shape[2] - 1]
+    rhat = _max_rhat(draws[..., checked], stop_above=rhat_target)
     if bar is not None:
         bar.set_postfix(tau=f"{tmax:.0f}", rhat=f"{rhat:.3f}")
-    return rhat <= rhat_target
+    return rhat <= rhat_target and _min_ess(draws, stop_below=ESS_MARGIN * settings.ess_target) >= ESS_MARGIN * settings.ess_target
+
+
+def burn_and_thin(tau, n: int) -> tuple[int, int]:
+    """Burn-in ``min(max(3 tau_max, n/10), n/2)`` and thinning ``max(1, tau_min/2)`` of an ``n``-step chain."""
+    finite = np.all(np.isfinite(tau))
+    tmax = float(np.nanmax(tau)) if finite else n / 10.0
+    tmin = float(np.nanmin(tau)) if finite else 1.0
+    return int(min(max(3 * tmax, n // 10), n // 2)), max(1, int(tmin / 2))
 
 
 def _sampler_run(sampler, to_theta, warm: WarmUp, tau, n: int, converged: bool, history) -> SamplerRun:
     """The :class:`SamplerRun` of a finished main run: burn-in and thinning from ``tau``."""
     chain = to_theta(sampler.get_chain())
     lp = sampler.get_log_prob()
-    tmax = float(np.nanmax(tau)) if np.all(np.isfinite(tau)) else n / 10.0
-    tmin = float(np.nanmin(tau)) if np.all(np.isfinite(tau)) else 1.0
-    burn = int(min(max(3 * tmax, n // 10), n // 2))
-    thin = max(1, int(tmin / 2))
+    burn, thin = burn_and_thin(tau, n)
     moved = np.any(chain[burn + 1 :] != chain[burn:-1], axis=2)
     acceptance = moved.mean(axis=0) if moved.size else np.zeros(chain.shape[1])
     return SamplerRun(
@@ -453,14 +485,37 @@ def _sampler_run(sampler, to_theta, warm: WarmUp, tau, n: int, converged: bool, 
     )
 
 
-def _max_rhat(chain) -> float:
-    """Largest ArviZ R-hat over coordinates, walkers as chains; ``chain`` is (steps, walkers, d)."""
+def _max_rhat(chain, stop_above: float = np.inf) -> float:
+    """Largest ArviZ R-hat over coordinates, walkers as chains; ``chain`` is (steps, walkers, d).
+
+    Stops at the first coordinate above ``stop_above`` (the stopping rule needs no more).
+    """
     import arviz as az
 
+    worst = -np.inf
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        vals = [float(az.rhat(np.swapaxes(chain[:, :, i], 0, 1))) for i in range(chain.shape[2])]
-    return max(vals) if vals else np.inf
+        for i in range(chain.shape[2]):
+            value = float(az.rhat(np.swapaxes(chain[:, :, i], 0, 1)))
+            worst = value if not value <= worst else worst  # nan (a coordinate that never moved) wins
+            if not worst <= stop_above:
+                break
+    return worst if chain.shape[2] else np.inf
+
+
+def _min_ess(chain, stop_below: float = -np.inf) -> float:
+    """Smallest ArviZ bulk ESS over coordinates, walkers as chains (stops at the first below ``stop_below``)."""
+    import arviz as az
+
+    worst = np.inf
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for i in range(chain.shape[2]):
+            value = float(az.ess(np.swapaxes(chain[:, :, i], 0, 1), method="bulk"))
+            worst = value if not value >= worst else worst  # nan wins
+            if not worst >= stop_below:
+                break
+    return worst
 
 
 def _autocorr_time(chain, c: float = 5.0) -> np.ndarray:
