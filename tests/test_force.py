@@ -212,3 +212,28 @@ def test_conjugate_gradient_solve_equals_the_dense_solve_and_levinson(monkeypatc
     # no iterations: every row falls back to Levinson recursion, with the same answer
     lev = F.solve_covariance(c, rhs, maxiter=0)
     assert len(calls) == 3 and np.all(np.abs(lev - dense) / scale < 1e-7)
+
+
+def test_a_stalled_conjugate_gradient_row_goes_to_levinson_after_the_stall_window(monkeypatch):
+    """A boat-like covariance (a wave spectrum's cut-off, hull zeros, nine decades of range): CG's
+    residual hardly falls, so after PCG_STALL_ITER iterations the row goes to Levinson recursion (not
+    after 2 x PCG_MAX_ITER), and the answer is Levinson's, with a stable solver's backward error."""
+    from scipy.linalg import toeplitz
+
+    n, length = 600, 4800
+    f = np.fft.rfftfreq(length, 0.1)
+    spec = np.zeros_like(f)
+    spec[1:] = f[1:] ** -5 * np.exp(-1.25 * (0.15 / f[1:]) ** 4) * np.sinc(3 * f[1:]) ** 2
+    c = (np.fft.irfft(spec / spec.max() + 1e-9, length)[:n])[None]
+    rhs = np.random.default_rng(1).standard_normal((1, n))
+    stalled, real_pcg = [], F._pcg
+    monkeypatch.setattr(F, "_pcg", lambda *a, **k: stalled.append(real_pcg(*a, **k)) or stalled[-1])
+    levinson = []
+    real_levinson = F.solve_toeplitz
+    monkeypatch.setattr(F, "solve_toeplitz", lambda *a, **k: levinson.append(1) or real_levinson(*a, **k))
+    got = F.solve_covariance(c, rhs)
+    assert len(stalled) == 1 and stalled[0].tolist() == [0]  # given up in the first attempt, no restart
+    assert levinson == [1]
+    assert np.array_equal(got[0], real_levinson(c[0], rhs[0], check_finite=False))
+    T = toeplitz(c[0])
+    assert np.linalg.norm(T @ got[0] - rhs[0]) / (np.linalg.norm(T, 2) * np.linalg.norm(got[0])) < 1e-12

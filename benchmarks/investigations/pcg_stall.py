@@ -5,25 +5,39 @@ conditional draws, N = 1,800) take about half of the fit's CPU time.  Is that th
 conjugate gradients, and would handing a draw to Levinson recursion once its CG stalls save it, at
 what change of the draws?
 
-Answer (run below, 2026-12-21, CPU time on the loaded 2-core machine): yes.  On a boat's spectra
-(hull zeros, the JONSWAP cut-off: decades of dynamic range) the preconditioned CG does not reach its
-tolerance: after 300 iterations the residual is still 1e6-1e8 times the bound (1e10 at the start),
-the restart's 300 more rarely help, and the draw then goes to Levinson from scratch, so the 600
-iterations are wasted.  On a simulated 180 s, 10 fps boat (N = 1,800), 40 draws: 3.29 CPU s now,
-0.91 s with the stall rule here (a draw whose residual is not below ``STALL_DROP`` of its start after
-``STALL_ITER`` iterations goes to Levinson at once): 3.6x, and the draws are bitwise equal (every
-draw went to Levinson anyway).  It is not shipped because it is not bitwise equal everywhere: on the
-regression test's boat record (N = 280) one draw of 40 converged at iteration 185 of the restart,
-with its residual still at 0.14 of its start at iteration 50, and the stall rule would hand it to
-Levinson, moving the fit folder's numbers at about 1e-10 (both solves meet the same 1e-10 residual
-tolerance, so the conditional is the same to that tolerance) and failing
-``tests/test_fit_regression.py``'s 1e-12.  A candidate once the regression's fixture may be
-regenerated for it.
+Answer: yes.  On a boat's spectra (hull zeros, the JONSWAP cut-off: decades of dynamic range) the
+preconditioned CG does not reach its tolerance: after 300 iterations the residual is still 1e6-1e8
+times the bound (1e10 at the start), the restart's 300 more rarely help, and the draw then goes to
+Levinson from scratch, so the 600 iterations are wasted.  The stall rule is now shipped
+(``vida_bayes.fit.force.PCG_STALL_ITER``, ``PCG_STALL_DROP``): a row whose residual is not below 1e-2
+of its start after 100 iterations goes to Levinson at once, without the restart.
+
+Why 100 and 1e-2, not the 40 and 1e-3 first tried: the residual histories overlap early.  On the
+simulated boat below (40 draws, first attempt) the relative residual at iteration 40 is 0.24-0.75
+and at 100 still 0.11-0.57 (0.003 at 300); on the resonant covariances of
+``tests/test_force.py`` (N = 600, γ = 0.05 and 0.5 1/s), which converge by CG alone in about 210
+and 125 iterations, it is 0.28 and 7e-3 at iteration 40 but below 1e-3 by 80-100.  A 40-iteration
+window would send those converging rows to Levinson, which costs 20-40x CG at N = 18,000.
+
+Measured with this script (CPU s of the draws alone, the machine shared, load 11; "without" sets
+``PCG_STALL_ITER`` past the iteration cap):
+
+| card | N | draws | CPU without (s) | CPU stall rule (s) | ratio | max rel. change |
+|---|---|---|---|---|---|---|
+| sailboat_pitch | 1800 | 40 | 2.16 | 0.82 | 2.6x | 0 |
+| generic_oscillator | 1800 | 40 | 0.28 | 0.25 | 1.2x | 0 |
+| generic_oscillator | 18000 | 20 | 1.44 | 0.80 | 1.8x | 0 |
+
+The draws are bitwise equal on these records (every stalled row went to Levinson anyway); on the
+regression test's small boat records (N = 280) a few late-converging draws now get Levinson's
+solution, which moved summary numbers at ~4e-12 relative (both solves meet the 1e-10 residual
+tolerance), and that fixture was regenerated.
 
     python benchmarks/investigations/pcg_stall.py --tracks /tmp/b/tracks.csv   # a simulated 180 s, 10 fps boat
 
-(``vida simulate --model sailboat_pitch --duration 180 --fps 10 --seed 1 --out /tmp/b``.)  Prints the
-table; writes nothing.
+(``vida simulate --model sailboat_pitch --duration 180 --fps 10 --seed 1 --out /tmp/b``; the generic rows
+from ``vida simulate --model generic_oscillator --duration 60|600 --fps 30 --seed 1`` with ``--card
+generic_oscillator``, ``--draws 20`` for N = 18,000.)  Prints the table; writes nothing.
 """
 from __future__ import annotations
 
@@ -38,35 +52,6 @@ from vida_bayes.cards import load_card
 from vida_bayes.fit.run import fit_signal
 from vida_bayes.tracks_io import read_signal
 
-STALL_ITER = 40
-STALL_DROP = 1e-3
-
-
-def _pcg_with_stall(x, res, todo, bound, matvec, precond, maxiter):
-    """:func:`vida_bayes.fit.force._pcg` with the stall rule: rows stalled at STALL_ITER stop (their
-    residual stays above the bound, so solve_covariance hands them to Levinson)."""
-    start = np.linalg.norm(res, axis=1)
-    z = precond(res, todo)
-    p = z.copy()
-    rz = np.einsum("ij,ij->i", res, z)
-    for it in range(maxiter):
-        q = matvec(p, todo)
-        a = rz / np.einsum("ij,ij->i", p, q)
-        x[todo] += a[:, None] * p
-        res -= a[:, None] * q
-        norm = np.linalg.norm(res, axis=1)
-        keep = norm > bound[todo]
-        if it + 1 == STALL_ITER:
-            keep &= norm <= STALL_DROP * start
-        if not keep.any():
-            return
-        todo, p, rz, res, start = todo[keep], p[keep], rz[keep], res[keep], start[keep]
-        z = precond(res, todo)
-        rz_new = np.einsum("ij,ij->i", res, z)
-        p = z + (rz_new / rz)[:, None] * p
-        rz = rz_new
-
-
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tracks", required=True)
@@ -80,16 +65,16 @@ def main(argv=None) -> None:
     sig = read_signal(args.tracks)
     res = fit_signal(sig.y, sig.dt, card, seed=0)
     theta = res.flat_theta()[:: max(1, res.flat_theta().shape[0] // args.draws)][: args.draws]
-    original = F._pcg
+    shipped = F.PCG_STALL_ITER
     out = {}
-    for label, pcg in (("current", original), ("stall rule", _pcg_with_stall)):
-        F._pcg = pcg
+    for label, stall_iter in (("without", 10**9), ("stall rule", shipped)):
+        F.PCG_STALL_ITER = stall_iter
         t = time.process_time()
         out[label] = (F.force_draws(res.model, theta, rng=1), time.process_time() - t)
-    F._pcg = original
-    (u0, c0), (u1, c1) = out["current"], out["stall rule"]
+    F.PCG_STALL_ITER = shipped
+    (u0, c0), (u1, c1) = out["without"], out["stall rule"]
     rel = np.max(np.abs(u1 - u0)) / np.max(np.abs(u0))
-    print(f"| card | N | draws | CPU current (s) | CPU stall rule (s) | ratio | max rel. change |")
+    print(f"| card | N | draws | CPU without (s) | CPU stall rule (s) | ratio | max rel. change |")
     print(f"|---|---|---|---|---|---|---|")
     print(f"| {args.card} | {res.model.n} | {len(theta)} | {c0:.2f} | {c1:.2f} | {c0 / c1:.1f}x | {rel:.1e} |")
 

@@ -85,6 +85,12 @@ RESIDUAL_TOL = 1e-8
 PCG_TOL = 1e-10
 #: Conjugate-gradient iterations after which a draw's system is solved by Levinson recursion instead.
 PCG_MAX_ITER = 300
+#: The stall rule: a row whose CG residual is not below ``PCG_STALL_DROP`` of its start after
+#: ``PCG_STALL_ITER`` iterations goes to Levinson at once.  On a boat's spectra (hull zeros, the
+#: JONSWAP cut-off) CG rarely converges within ``2 PCG_MAX_ITER`` iterations and those were wasted
+#: (benchmarks/investigations/pcg_stall.py); a row that will converge has dropped far below this by then.
+PCG_STALL_ITER = 100
+PCG_STALL_DROP = 1e-2
 #: Float64 elements per work array (bounds the draws handled together).
 _CHUNK_ELEMENTS = 1 << 21
 
@@ -327,7 +333,8 @@ def solve_covariance(c, r, tol: float = PCG_TOL, maxiter: int = PCG_MAX_ITER) ->
     ``T``.  A row stops once its residual is below ``tol`` of ``|r_i|``; the
     true residual ``r - T x`` is then recomputed (the recursive one drifts
     from it by rounding where ``T`` is ill-conditioned) and the iteration
-    restarted from ``x`` once where it is not.  Rows still above ``tol``, or
+    restarted from ``x`` once where it is not.  Rows still above ``tol``, rows
+    whose residual stalls (:data:`PCG_STALL_ITER`, :data:`PCG_STALL_DROP`), or
     whose preconditioner is not positive (``T`` not positive definite to
     rounding), are solved by Levinson recursion
     (:func:`scipy.linalg.solve_toeplitz`).  Cost: four FFTs per iteration
@@ -367,8 +374,10 @@ def solve_covariance(c, r, tol: float = PCG_TOL, maxiter: int = PCG_MAX_ITER) ->
             if len(todo) == 0:
                 break
             res = r[rows[todo]] - (matvec(x[todo], todo) if attempt else 0.0)
-            _pcg(x, res, todo, bound, matvec, precond, maxiter)
+            stalled = _pcg(x, res, todo, bound, matvec, precond, maxiter)
+            todo = np.setdiff1d(todo, stalled)
             true = np.linalg.norm(r[rows[todo]] - matvec(x[todo], todo), axis=1)
+            levinson = np.concatenate([levinson, rows[stalled]])
             todo = todo[true > bound[todo]]
         out[rows] = x
         levinson = np.concatenate([levinson, rows[todo]])
@@ -377,24 +386,35 @@ def solve_covariance(c, r, tol: float = PCG_TOL, maxiter: int = PCG_MAX_ITER) ->
     return out
 
 
-def _pcg(x, res, todo, bound, matvec, precond, maxiter):
-    """Conjugate-gradient iterations on the rows ``todo`` of ``x`` in place (``res``: their residuals)."""
+def _pcg(x, res, todo, bound, matvec, precond, maxiter) -> np.ndarray:
+    """Conjugate-gradient iterations on the rows ``todo`` of ``x`` in place (``res``: their residuals).
+
+    Returns the rows that stalled (residual above ``PCG_STALL_DROP`` of its start after
+    ``PCG_STALL_ITER`` iterations), which were given up for Levinson recursion.
+    """
+    start = np.linalg.norm(res, axis=1)
+    stalled = np.array([], dtype=int)
     z = precond(res, todo)
     p = z.copy()
     rz = np.einsum("ij,ij->i", res, z)
-    for _ in range(maxiter):
+    for it in range(maxiter):
         q = matvec(p, todo)
         a = rz / np.einsum("ij,ij->i", p, q)
         x[todo] += a[:, None] * p
         res -= a[:, None] * q
-        keep = np.linalg.norm(res, axis=1) > bound[todo]
+        norm = np.linalg.norm(res, axis=1)
+        keep = norm > bound[todo]
+        if it + 1 == PCG_STALL_ITER:
+            stall = keep & (norm > PCG_STALL_DROP * start)
+            stalled, keep = todo[stall], keep & ~stall
         if not keep.any():
-            return
-        todo, p, rz, res = todo[keep], p[keep], rz[keep], res[keep]
+            return stalled
+        todo, p, rz, res, start = todo[keep], p[keep], rz[keep], res[keep], start[keep]
         z = precond(res, todo)
         rz_new = np.einsum("ij,ij->i", res, z)
         p = z + (rz_new / rz)[:, None] * p
         rz = rz_new
+    return stalled
 
 
 def _apply(lam, sigma2, x, L):
