@@ -12,6 +12,7 @@ Each writes reports/bench_fit_<part>.md (merged into reports/benchmarks.md).
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -197,10 +198,12 @@ def fit():
         "| run | wall (s, process start to summary.json) | min bulk ESS, every sampled parameter | max r_hat, every sampled parameter |\n|---|---|---|---|\n"
         + "\n".join(f"| vida fit seed {i} | {w:.1f} | {e:.0f} | {rh:.3f} |" for i, (w, e, rh) in enumerate(red_rows))
         + "\n\nWhite-force record (f0 0.8 Hz, γ 0.4 1/s, σ_noise 0.05 px), against celerite2 + emcee on the same data:\n\n"
-        "| run | wall (s, process start to summary.json) | min bulk ESS (omega0, gamma, sigma_noise) | max r_hat | ESS/s |\n|---|---|---|---|---|\n"
-        + "\n".join(f"| vida fit seed {i} | {w:.1f} | {e:.0f} | {rh:.3f} | {e / w:.0f} |" for i, (w, e, rh, *_) in enumerate(rows))
-        + f"\n| celerite2 + emcee, 32 walkers × 3000 steps (tau {tau:.0f}) | {wall_c:.1f} | {ess_c:.0f} | {rhat_c:.3f} | {ess_c / wall_c:.0f} |\n\n"
-        f"ESS per second, vida fit / celerite2+emcee: {np.median(ess_s) / (ess_c / wall_c):.1f}× (median of the 3 vida fits).\n\n"
+        "| run | wall (s, process start to summary.json) | min bulk ESS (omega0, gamma, sigma_noise) | max r_hat | ESS/s | ESS/s ratio |\n|---|---|---|---|---|---|\n"
+        + "\n".join(f"| vida fit seed {i} | {w:.1f} | {e:.0f} | {rh:.3f} | {e / w:.0f} | {e / w / (ess_c / wall_c):.1f}× |"
+                    for i, (w, e, rh, *_) in enumerate(rows))
+        + f"\n| celerite2 + emcee, 32 walkers × 3000 steps (tau {tau:.0f}) | {wall_c:.1f} | {ess_c:.0f} | {rhat_c:.3f} | {ess_c / wall_c:.0f} | 1 |\n\n"
+        f"ESS per second, vida fit / celerite2+emcee: {np.min(ess_s) / (ess_c / wall_c):.1f}× in the slowest of the 3 vida "
+        f"fits, {np.median(ess_s) / (ess_c / wall_c):.1f}× their median (1-min load {os.getloadavg()[0]:.1f} at the end).\n\n"
         "Posterior medians on this white-force record (both models are right here):\n\n"
         f"| quantity | vida fit median ± sd | celerite2+emcee median ± sd | difference in posterior sd |\n|---|---|---|---|\n"
         f"| omega0 | {ours[0, 3]:.4f} ± {ours[0, 4]:.4f} | {np.median(w0):.4f} ± {np.std(w0):.4f} | {(ours[0, 3] - np.median(w0)) / np.std(w0):+.2f} |\n"

@@ -15,6 +15,7 @@ the cores is steady).  Writes reports/bench_speed.md (merged into reports/benchm
 from __future__ import annotations
 
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -112,8 +113,11 @@ def short(tmp: Path) -> str:
     r = simulate_oscillator(2 * np.pi * 0.8, 2 * 0.05 * 2 * np.pi * 0.8, red_psd(2000.0, 0.3, 5 / 3), 60, 30.0, 0.05, rng=12)
     tracks = tmp / "short.csv"
     tracks.write_text("t,x0\n" + "\n".join(f"{t:.12g},{v:.9g}" for t, v in zip(r.t, r.y)) + "\n")
+    # what `vida fit` imports before it reads the record: the fit's modules and the ones it preloads
+    # with the signals held (vida_bayes._interrupts.LONG_COMMAND_MODULES: ArviZ, emcee, matplotlib ...)
     imp = subprocess.run([PY, "-c", "import time; t=time.process_time(); import vida_bayes.fit.api; "
-                          "print(time.process_time()-t)"], capture_output=True, text=True, check=True)
+                          "from vida_bayes._interrupts import preload; preload(); print(time.process_time()-t)"],
+                         capture_output=True, text=True, check=True)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run([VIDA, "fit", str(tracks), "--out", str(tmp / "short_fit"), "--seed", "0", "--no-progress"], check=True, capture_output=True)
@@ -125,7 +129,8 @@ def short(tmp: Path) -> str:
     return (
         "### The short fit (`vida fit`, 60 s red-force record of bench_fit.py, N = 1,800)\n\n"
         f"Process start to summary.json: **{cpu:.1f} CPU s** ({wall:.1f} s wall on the shared machine); "
-        f"of it `import vida_bayes.fit.api` {float(imp.stdout):.2f} CPU s.  Max r_hat "
+        f"of it the imports `vida fit` makes (`vida_bayes.fit.api` and its preloaded ArviZ, emcee, "
+        f"matplotlib, xarray) {float(imp.stdout):.2f} CPU s.  Max r_hat "
         f"{max(v['r_hat'] for v in params.values()):.3f}, min bulk ESS {min(v['ess_bulk'] for v in params.values()):.0f}, "
         f"{s['sampler']['n_steps']} steps.  Target 3 s wall.\n"
     )
@@ -162,9 +167,12 @@ def main(argv=None) -> int:
     cmd = "python benchmarks/bench_speed.py " + " ".join(argv)
     with tempfile.TemporaryDirectory() as tmp:
         for name in which:
+            load_before = os.getloadavg()[0]
             body = {"boat": boat, "short": short, "long": long}[name](Path(tmp))
-            new[name] = body + (f"\nCommand: `{cmd.strip()}` ({time.strftime('%Y-%m-%d')}, 2-core machine shared "
-                                     "with other jobs; CPU seconds, not wall).\n")
+            load = (load_before, os.getloadavg()[0])
+            machine = (f"2-core machine shared with other jobs, 1-min load {load[0]:.1f} at the start and {load[1]:.1f} "
+                       "at the end" if max(load) > 2.5 else f"2-core machine, 1-min load {max(load):.1f}")
+            new[name] = body + f"\nCommand: `{cmd.strip()}` ({time.strftime('%Y-%m-%d')}, {machine}; CPU seconds, not wall).\n"
             print(body, flush=True)
     # each part's section is kept between runs (read now, not at the start), so that the parts can be rerun
     # one at a time

@@ -420,3 +420,35 @@ def test_the_stopping_rule_respects_the_cap_when_the_ess_target_is_out_of_reach(
     run = run_emcee(gaussian_log_prob, p0, settings, seed=6, progress=False)
     assert run.n_steps == 300 and run.chain.shape[0] == 300
     assert run.cap_hit and not run.converged
+
+
+@pytest.mark.parametrize("card_name", ["generic_oscillator", "cantilever_tree"])
+def test_the_rule_s_r_hat_is_the_summary_s_r_hat(card_name, tmp_path):
+    """The stopping rule checks R-hat on the quantities summary.json reports, as it computes them
+    (ArviZ's folded R-hat is not invariant under exp: a rule on ln gamma once passed at 1.0099 while the
+    summary said 1.011 for gamma)."""
+    import dataclasses
+
+    from vida_bayes.cards import load_card
+    from vida_bayes.fit.api import write_fit_folder
+    from vida_bayes.fit.results import extra_names
+    from vida_bayes.fit.run import fit_signal
+    from vida_bayes.fit.sampler import _max_rhat
+    from vida_bayes.simulate import calibration_rest, simulate_card
+
+    card = load_card(card_name)
+    card = dataclasses.replace(card, sampler=dataclasses.replace(card.sampler, min_steps=300, max_steps=300,
+                                                                 check_every=300, n_starts=3))
+    rec, _ = simulate_card(card, duration=45.0, fps=15.0, seed=12)
+    result = fit_signal(rec.y, 1 / 15.0, card, seed=4, rest=calibration_rest(card))
+    summary = write_fit_folder(result, tmp_path / "fit", n_force_draws=0, seed=4)
+    model = result.model
+    extras = iter(extra_names(model))
+    names = ["omega0", "gamma", "sigma_noise", "zeta"] + [
+        "x_rest" if n == "x_rest" else next(extras) for n in model.names[model.n_base :]]
+    names += ["force_mean"] if "x_rest" in model.names else []
+    want = [summary["parameters"][k]["r_hat"] for k in names]
+    quantities = model.reported_scalars(np.swapaxes(result.theta, 0, 1))  # the kept draws, (steps, walkers, k)
+    got = [_max_rhat(quantities[..., i : i + 1]) for i in range(quantities.shape[-1])]
+    assert got == pytest.approx(want, rel=1e-12)
+    assert _max_rhat(quantities) == pytest.approx(max(want), rel=1e-12)

@@ -169,9 +169,23 @@ class OscillatorModel:
         ll = self.likelihood.log_likelihood(theta, self.log_gain)
         return ll + self.phenomenon.extra_loglike(self, theta)
 
-    def scalar_coordinates(self) -> np.ndarray:
-        """Indices of the coordinates ``summary.json`` reports as parameters: all but the force spectrum's knots."""
-        return np.r_[0 : len(BASE_NAMES), self.n_base : self.ndim]
+    def reported_scalars(self, theta) -> np.ndarray:
+        """The scalar parameters ``summary.json`` gives an R-hat, as it computes them, stacked: (..., k).
+
+        ``omega0``, ``gamma``, ``sigma_noise``, ``zeta`` and the phenomenon's parameters (``exp`` of the
+        ``log_`` ones), and ``force_mean`` where ``x_rest`` is sampled.  ``f0`` is a multiple of ``omega0``
+        and left out (the same R-hat).  The transform matters: ArviZ's R-hat takes the larger of the
+        rank-normalised and the folded (``|x - median|``) one, and folding is not invariant under ``exp``.
+        """
+        theta = np.asarray(theta, dtype=float)
+        cols = [np.exp(theta[..., :3]), np.exp(theta[..., 1:2] - theta[..., 0:1]) / 2]
+        for i, name in enumerate(self.names[self.n_base :]):
+            value = theta[..., self.n_base + i : self.n_base + i + 1]
+            cols.append(np.exp(value) if name.startswith("log_") else value)
+        if "x_rest" in self.names:
+            x_rest = theta[..., self.names.index("x_rest")]
+            cols.append((np.exp(2 * theta[..., 0]) * (np.mean(self.y) - x_rest))[..., None])
+        return np.concatenate(cols, axis=-1)
 
     def floor_coordinates(self):
         """The :class:`~vida_bayes.fit.proposals.FloorCoordinates` the sampler works in, or ``None``.

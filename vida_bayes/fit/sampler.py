@@ -282,8 +282,9 @@ class WarmUp:
     n_reset: int
     #: the Student-t fitted to the last stage's ensemble (the next stage compares its own with it)
     proposal_fit: object = None
-    #: coordinates whose R-hat the stopping rule checks (the model's ``scalar_coordinates``; ``None``: all)
-    reported: np.ndarray | None = None
+    #: ``(steps, walkers, D) -> (steps, walkers, k)``: the quantities whose R-hat the stopping rule checks
+    #: (the model's ``reported_scalars``; ``None``: the coordinates and ``ln gamma - ln omega0``)
+    reported: object = None
 
 
 def warm_up(log_prob, p0, settings, seed: int) -> WarmUp:
@@ -296,7 +297,7 @@ def warm_up(log_prob, p0, settings, seed: int) -> WarmUp:
     import emcee
 
     n_walkers, ndim = p0.shape
-    reported = log_prob.scalar_coordinates() if hasattr(log_prob, "scalar_coordinates") else None
+    reported = log_prob.reported_scalars if hasattr(log_prob, "reported_scalars") else None
     # where the model has them, sample in coordinates that straighten the noise-floor ridge
     coords = log_prob.floor_coordinates() if hasattr(log_prob, "floor_coordinates") else None
     floor = None
@@ -437,10 +438,11 @@ def _converged(sampler, to_theta, n, tau, tmax, tau_prev, settings, rhat_target,
     """The stopping rule: long enough, ``tau`` stable, then R-hat and bulk ESS of the draws that are kept.
 
     The draws are those :func:`vida_bayes.fit.run.posterior_draws` keeps (burn-in and thinning of
-    :func:`burn_and_thin`, the good walkers), with ``ln gamma - ln omega0`` appended (``ln zeta`` up to
-    a constant; rank-normalised diagnostics of ``zeta`` and ``f0`` equal these): the R-hat of each
-    ``reported`` coordinate (all when ``None``) and of ``ln zeta`` at most ``rhat_target``, and every
-    coordinate's bulk ESS at least ``ESS_MARGIN * settings.ess_target``.
+    :func:`burn_and_thin`, the good walkers).  The R-hat of each ``reported(draws)`` quantity (the
+    summary's parameters as it computes them; ``None``: every coordinate and ``ln gamma - ln omega0``)
+    must be at most ``rhat_target``, and the bulk ESS of every coordinate and of ``ln zeta`` (``ln gamma -
+    ln omega0``) at least ``ESS_MARGIN * settings.ess_target`` (bulk ESS is rank-normalised: the same
+    for any monotone transform, so the coordinates stand for the summary's parameters).
     """
     # stability of the largest tau, which sets the length (per-coordinate estimates of a
     # short tau fluctuate by more than 5 % at any length)
@@ -454,8 +456,7 @@ def _converged(sampler, to_theta, n, tau, tmax, tau_prev, settings, rhat_target,
     keep = np.setdiff1d(np.arange(post.shape[1]), stuck)
     draws = post[::thin, keep]
     draws = np.concatenate([draws, draws[..., 1:2] - draws[..., 0:1]], axis=2)
-    checked = np.arange(draws.shape[2]) if reported is None else np.r_[np.asarray(reported, dtype=int), draws.shape[2] - 1]
-    rhat = _max_rhat(draws[..., checked], stop_above=rhat_target)
+    rhat = _max_rhat(draws if reported is None else reported(draws[..., :-1]), stop_above=rhat_target)
     if bar is not None:
         bar.set_postfix(tau=f"{tmax:.0f}", rhat=f"{rhat:.3f}")
     return rhat <= rhat_target and _min_ess(draws, stop_below=ESS_MARGIN * settings.ess_target) >= ESS_MARGIN * settings.ess_target
