@@ -375,9 +375,8 @@ def solve_covariance(c, r, tol: float = PCG_TOL, maxiter: int = PCG_MAX_ITER) ->
                 break
             res = r[rows[todo]] - (matvec(x[todo], todo) if attempt else 0.0)
             stalled = _pcg(x, res, todo, bound, matvec, precond, maxiter)
-            todo = np.setdiff1d(todo, stalled)
+            todo, levinson = np.setdiff1d(todo, stalled), np.concatenate([levinson, rows[stalled]])
             true = np.linalg.norm(r[rows[todo]] - matvec(x[todo], todo), axis=1)
-            levinson = np.concatenate([levinson, rows[stalled]])
             todo = todo[true > bound[todo]]
         out[rows] = x
         levinson = np.concatenate([levinson, rows[todo]])
