@@ -12,9 +12,10 @@
   moves (``DEMove``, ``DESnookerMove``; DE alone gave τ of 40–50 steps on 11
   parameters, the mixture 5–15).  It runs in chunks of ``check_every`` steps
   until the draws it would return reach the targets the summary reports:
-  every coordinate's R-hat ≤ 1.01 and bulk ESS ≥ ``ESS_MARGIN × ess_target``
-  (and the integrated autocorrelation time is stable, the chain ≥
-  ``tau_multiple`` τ), up to a cap.  Burn-in and thinning come from ``tau``.  Where the model offers :class:`~.proposals.FloorCoordinates` it samples
+  every reported parameter's R-hat ≤ 1.01 and every coordinate's bulk ESS ≥
+  ``ESS_MARGIN × ess_target`` (and the integrated autocorrelation time is
+  stable, the chain ≥ ``tau_multiple`` τ), up to a cap.  Burn-in and thinning
+  come from ``tau``.  Where the model offers :class:`~.proposals.FloorCoordinates` it samples
   in them (a straight line where the noise floor's split is an L in ``theta``)
   and returns the chain in ``theta``.
 * :func:`find_stuck_walkers` — walkers whose mean log-probability stays far
@@ -375,8 +376,8 @@ def run_emcee(
     seed : int
         Seed for emcee's random state (reproducible runs).
     rhat_target : float
-        The rank-normalised split R-hat (ArviZ, walkers as chains) every
-        coordinate must reach (see :func:`_converged`).
+        The R-hat (ArviZ's, walkers as chains) every reported parameter must
+        reach (see :func:`_converged`).
     """
     return sample(warm_up(log_prob, p0, settings, seed), settings, progress, label, rhat_target)
 
@@ -386,8 +387,9 @@ def sample(warm: WarmUp, settings, progress: bool = False, label: str = "vida fi
 
     The rule aims at the targets rather than far past them: after each chunk the draws that
     :func:`vida_bayes.fit.run.posterior_draws` would keep are checked, and the run stops as soon as
-    every coordinate's R-hat ≤ ``rhat_target`` and bulk ESS ≥ ``ESS_MARGIN * settings.ess_target``
-    (after ``min_steps``, with the chain ≥ ``tau_multiple`` τ and τ stable).  With walkers as
+    every reported parameter's R-hat ≤ ``rhat_target`` and every coordinate's bulk ESS ≥
+    ``ESS_MARGIN * settings.ess_target`` (after ``min_steps``, with the chain ≥ ``tau_multiple`` τ and
+    τ stable).  With walkers as
     chains R-hat ≤ 1.01 is the harder of the two: its scatter is about ``1 / (2 ESS per half-walker)``,
     so 24 walkers need a total bulk ESS near 2,000 for it, far above the ESS target of 400.
     """
