@@ -17,6 +17,8 @@ from vida_bayes.cards import load_card
 from vida_bayes.cli import main
 from vida_bayes.integrator import simulate_oscillator, white_psd
 from vida_bayes.series import find_changes, plan_windows, probability_greater, run_series, threshold, window_seed
+from vida_bayes.series._changes import mean_spread, process_mean_draws
+from vida_bayes.series._outputs import change_draws
 from vida_bayes.series._windows import Window
 from vida_bayes.tracks_io import write_tracks
 
@@ -151,6 +153,83 @@ def test_overlapping_windows_are_compared_with_the_next_disjoint_one():
     out = find_changes(wins, draws)
     assert [(t["before_window"], t["after_window"]) for t in out["tests"]] == [(0, 2), (1, 3)]
     assert [(c["before_window"], c["after_window"], c["ratio_q50"]) for c in out["changes"]] == [(0, 2, 2.0), (1, 3, 2.0)]
+
+
+def _gusts(rng, n_records, n, mean, intensity, corr_samples):
+    """Positive AR(1) records about ``mean`` (relative SD ``intensity``, correlation time ``corr_samples``)."""
+    phi = np.exp(-1.0 / corr_samples)
+    e = rng.normal(size=(n_records, n)) * np.sqrt(1 - phi**2)
+    x = np.empty_like(e)
+    x[:, 0] = rng.normal(size=n_records)
+    for k in range(1, n):
+        x[:, k] = phi * x[:, k - 1] + e[:, k]
+    return mean * (1 + intensity * x)
+
+
+def test_mean_spread_is_the_scatter_of_record_means_about_the_process_mean():
+    rng = np.random.default_rng(4)
+    v = _gusts(rng, 400, 6000, 6.0, 0.2, 20.0)
+    scatter = np.std(v.mean(axis=1)) / 6.0  # the truth: how far 400 records' means fall from the process mean
+    spreads = [mean_spread(r) for r in v]
+    assert np.median(spreads) == pytest.approx(scatter, rel=0.15)
+    with pytest.raises(ValueError):
+        mean_spread(np.ones(5))
+
+
+def test_process_mean_draws_keep_a_constant_wind_quiet_and_see_a_step():
+    """Record means are sharp (posterior draws 0.2 % apart) but scatter by ~2 % between records of one wind:
+    compared raw, most constant pairs are 'changes'; as process means, one test in 2c passes 1 - P < c."""
+    rng = np.random.default_rng(5)
+    wins = [Window(k, 600.0 * k, 600.0 * (k + 1), 0, 1, 0) for k in range(2)]
+    c, n_pairs, raw_alarms, alarms = 0.025, 300, 0, 0
+    v = _gusts(rng, 2 * n_pairs, 6000, 6.0, 0.2, 20.0)
+    for k in range(n_pairs):
+        a, b = v[2 * k], v[2 * k + 1]
+        sharp = [r.mean() * np.exp(0.002 * rng.normal(size=400)) for r in (a, b)]
+        raw_alarms += 1 - probability_greater(sharp[1], sharp[0]) < c or probability_greater(sharp[1], sharp[0]) < c
+        proc = [process_mean_draws(m, mean_spread(r), rng) for m, r in zip(sharp, (a, b))]
+        p = probability_greater(proc[1], proc[0])
+        alarms += min(p, 1 - p) < c
+    assert raw_alarms / n_pairs > 0.5
+    assert abs(alarms / n_pairs - 2 * c) < 3 * np.sqrt(2 * c * (1 - 2 * c) / n_pairs) + 0.01
+    slow, fast = _gusts(rng, 2, 6000, 4.0, 0.2, 20.0)[0], _gusts(rng, 2, 6000, 7.0, 0.2, 20.0)[0]
+    step = find_changes(wins, {"wind_mean_speed": np.stack([process_mean_draws(np.full(1000, r.mean()), mean_spread(r), rng)
+                                                            for r in (slow, fast)])})
+    assert step["changes"] and 1.6 < step["changes"][0]["ratio_q05"] < 1.75 < step["changes"][0]["ratio_q95"] < 1.9
+
+
+def _fake_wind_fit(folder, speeds, kappa_prior_sd, turbulence, rng):
+    """A fit folder of a free-spectrum wind card as far as the change check reads it: posterior.nc, phenomenon.nc."""
+    import arviz as az
+    import xarray as xr
+
+    folder.mkdir(parents=True)
+    az.from_dict(posterior={"f0": 1.0 + 0.001 * rng.normal(size=(2, 300)), "zeta": 0.06 + 0.001 * rng.normal(size=(2, 300)),
+                            "sigma_noise": 0.05 + 0.0005 * rng.normal(size=(2, 300))}).to_netcdf(str(folder / "posterior.nc"))
+    kappa = np.exp(np.log(4.5) + kappa_prior_sd * rng.normal(size=speeds.shape[0]))  # drawn from its prior, per draw
+    v = speeds / np.sqrt(kappa)[:, None] * np.sqrt(4.5)
+    xr.Dataset({"wind_speed": (("draw", "time"), v), "kappa": (("draw",), kappa),
+                "wind_mean_speed": (("draw",), v.mean(axis=1)),
+                "wind_turbulence_intensity": (("draw",), np.full(speeds.shape[0], turbulence))}).to_netcdf(
+        folder / "phenomenon.nc", engine="h5netcdf")
+
+
+def test_the_change_check_compares_process_quantities_only(tmp_path):
+    """The realised turbulence intensity is not compared (it differs, sharply, between two windows of one wind);
+    the mean speed is compared with the drag factor kappa cancelled, so a 4 -> 7 m/s step shows through kappa's prior."""
+    rng = np.random.default_rng(6)
+    wins = [Window(k, 600.0 * k, 600.0 * (k + 1), 0, 1, 0) for k in range(3)]
+    records = [_gusts(rng, 1, 6000, m, 0.2, 20.0)[0] for m in (4.0, 4.0, 7.0)]
+    for k, (r, ti) in enumerate(zip(records, (0.15, 0.25, 0.2))):  # draws of V(t): the record plus a little posterior noise
+        _fake_wind_fit(tmp_path / str(k), r * (1 + 0.01 * rng.normal(size=(200, r.size))), 0.5, ti, rng)
+    per = [change_draws(tmp_path / str(k), seed=k) for k in range(3)]
+    assert all(set(d) == {"f0", "zeta", "sigma_noise", "wind_mean_speed"} for d in per)
+    check = find_changes(wins, {q: np.stack([d[q] for d in per]) for q in per[0]})
+    assert check["n_tests"] == 2 * 4
+    assert [(c["quantity"], c["before_window"], c["after_window"]) for c in check["changes"]] == [("wind_mean_speed", 1, 2)]
+    change = check["changes"][0]
+    assert change["ratio_q05"] < 7.0 / 4.0 < change["ratio_q95"] and change["ratio_q95"] / change["ratio_q05"] < 1.3
+    assert change_draws(tmp_path / "2", seed=2)["wind_mean_speed"].tolist() == per[2]["wind_mean_speed"].tolist()
 
 
 # -- whole series -------------------------------------------------------------------------------------

@@ -20,10 +20,13 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_path, write_json_atomic, write_text_atomic
-from ._changes import CHANGE_QUANTITIES, describe_change, find_changes
+from ._changes import CHANGE_QUANTITIES, describe_change, find_changes, mean_spread, process_mean_draws
 
 #: Posterior draws per window kept in ``series.nc`` (and compared by the change-point check).
 N_SERIES_DRAWS = 1000
+#: Quantities drawn on the page (those compared, and the realised-record statistics users look at).
+PLOTTED_QUANTITIES = ("f0", "zeta", "sigma_noise", "wind_mean_speed", "wind_turbulence_intensity",
+                      "wave_height_significant", "wave_period_peak", "jonswap_hs", "jonswap_tp")
 #: A window's diagnostics pass with R-hat at most this and bulk ESS at least ``ESS_MIN``.
 RHAT_MAX, ESS_MIN = 1.01, 400.0
 
@@ -48,6 +51,36 @@ def window_draws(fit_dir, names, n: int = N_SERIES_DRAWS) -> dict:
             continue
         idx = np.round(np.linspace(0, flat.size - 1, n)).astype(int)
         out[name] = flat[idx]
+    return out
+
+
+def change_draws(fit_dir, seed: int, n: int = N_SERIES_DRAWS) -> dict:
+    """``{quantity: n draws}`` the change check compares for one fit folder (see :mod:`._changes`).
+
+    The sampled quantities of :data:`CHANGE_QUANTITIES` from ``posterior.nc``; a wind card's
+    mean speed as ``sqrt(kappa) V̄`` (the common drag factor cancelled), from the parametric
+    card's sampled ``V̄`` and ``kappa``, or, for the free spectrum, from the ``V(t)`` draws'
+    means turned into process-mean draws with the window's batch-means spread (``seed``
+    makes those reproducible).
+    """
+    import arviz as az
+    import xarray as xr
+
+    fit_dir = Path(fit_dir)
+    post = az.from_netcdf(str(fit_dir / "posterior.nc")).posterior
+
+    def pick(flat):
+        return flat[np.round(np.linspace(0, flat.size - 1, n)).astype(int)]
+
+    out = {q: pick(np.asarray(post[q].values, float).ravel()) for q in CHANGE_QUANTITIES if q in post}
+    if "wind_mean_speed" in post and "kappa" in post:  # parametric gusts: V̄ is the process's, sampled with kappa
+        out["wind_mean_speed"] = pick(np.ravel(post["wind_mean_speed"].values * np.sqrt(post["kappa"].values)))
+    elif (fit_dir / "phenomenon.nc").is_file():
+        with xr.open_dataset(fit_dir / "phenomenon.nc", engine="h5netcdf") as phen:
+            if "wind_speed" in phen and "kappa" in phen:  # free spectrum: V(t) draws, kappa from its prior per draw
+                v = np.asarray(phen["wind_speed"].values, float) * np.sqrt(np.asarray(phen["kappa"].values, float))[:, None]
+                spread = mean_spread(v)
+                out["wind_mean_speed"] = process_mean_draws(pick(v.mean(axis=1)), spread, np.random.default_rng(seed))
     return out
 
 
@@ -86,7 +119,9 @@ def write_series(out, plan, skipped, records, cfg, provenance=None) -> dict:
     if ok:
         per = [window_draws(out / "windows" / str(r["index"]), names) for r in ok]
         draws = {q: np.stack([d[q] for d in per]) for q in names if all(q in d for d in per)}
-    check = find_changes(windows, {q: v for q, v in draws.items() if q in CHANGE_QUANTITIES})
+    compared = [change_draws(out / "windows" / str(r["index"]), r["fit_seed"]) for r in ok]
+    check = find_changes(windows, {q: np.stack([d[q] for d in compared]) for q in CHANGE_QUANTITIES
+                                   if compared and all(q in d for d in compared)})
     write_text_atomic(out / "series.csv", series_csv(ok, names))
     if ok:
         _write_nc(out / "series.nc", ok, names, draws)
@@ -102,8 +137,11 @@ def write_series(out, plan, skipped, records, cfg, provenance=None) -> dict:
         "failed": [{"window": r["index"], "seed": r["seed"], "fit_seed": r["fit_seed"],
                     "error": r.get("error", "").strip().splitlines()[-1:]} for r in failed],
         "change_check": {k: check[k] for k in ("alpha", "n_tests", "threshold", "tests")} | {
-            "rule": "each fitted window against the next disjoint one; listed when the posterior probability of the "
-                    "direction exceeds 1 - alpha / (2 n_tests) (Bonferroni over every pair and quantity)"},
+            "rule": "each fitted window against the next disjoint one, on the process quantities (sampled parameters; "
+                    "the mean wind speed as sqrt(kappa) times the process mean, realised-record statistics left out); "
+                    "listed when the posterior probability of the direction exceeds 1 - alpha / (2 n_tests) "
+                    "(Bonferroni over every pair and compared quantity)",
+            "quantities": sorted({t["quantity"] for t in check["tests"]}, key=CHANGE_QUANTITIES.index)},
         "changes": check["changes"],
         "provenance": provenance or {},
     }
@@ -136,7 +174,7 @@ def _write_nc(path, ok, names, draws) -> None:
 def _write_page(out: Path, series: dict, ok, by_index) -> None:
     from ..report._style import INVALID, POST, figure
 
-    shown = [q for q in CHANGE_QUANTITIES if q in series["quantities"]]
+    shown = [q for q in PLOTTED_QUANTITIES if q in series["quantities"]]
     changes = series["changes"]
     if ok and shown:
         fig, axes = figure(len(shown), 1, height=2.0 * len(shown) + 0.6, sharex=True, squeeze=False)
