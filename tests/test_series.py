@@ -320,3 +320,30 @@ def test_bad_input_is_one_line_and_writes_nothing(card_path, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert rc == 2 and len(err.splitlines()) == 1 and "shorter than one --window" in err
     assert not (tmp_path / "o").exists()
+
+
+def test_an_output_folder_of_other_files_or_in_use_is_refused_in_one_line(card_path, tmp_path, capsys):
+    tracks = _record(tmp_path / "r.csv", [F0_BEFORE, F0_AFTER])
+    theirs = tmp_path / "theirs"
+    theirs.mkdir()
+    (theirs / "notes.txt").write_text("mine")
+    args = ["series", str(tracks), "--window", str(WINDOW_S), "--model", str(card_path), "--force-draws", "0", "--jobs", "1"]
+    assert main([*args, "--out", str(theirs)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "folder of other files" in err
+    assert sorted(p.name for p in theirs.iterdir()) == ["notes.txt"]
+    assert main([*args, "--out", str(tmp_path)]) == 2  # the folder holding the tracks file: the input would be at risk
+    assert "holds the input" in capsys.readouterr().err
+    busy = tmp_path / "busy"
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom vida_bayes._outputs import output_lock\n"
+                               f"with output_lock({str(busy)!r}):\n    print('held', flush=True); time.sleep(60)"],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        assert main([*args, "--out", str(busy)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and "being written by another vida command" in err
+        assert not busy.exists()
+    finally:
+        holder.kill()
+        holder.wait()

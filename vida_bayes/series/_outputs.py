@@ -218,7 +218,7 @@ def _write_page(out: Path, series: dict, ok, by_index) -> None:
 td,th{{border:1px solid #ccc;padding:2px 8px;text-align:right}}img{{max-width:100%}}</style></head><body>
 <h1>Series: {html.escape(series['run']['card'])} on {html.escape(Path(series['run']['tracks']).name)}</h1>
 <p>Windows of {series['run']['window_s']:g} s every {series['run']['step_s']:g} s, each fitted as <code>vida fit</code> fits its
-own <code>windows/&lt;k&gt;/tracks.csv</code>. Bands: central 90 % posterior intervals; crosses: windows that failed a
+own <code>tracks/own <code>windows/&lt;k&gt;/tracks.csv</code>lt;kown <code>windows/&lt;k&gt;/tracks.csv</code>gt;.csv</code>. Bands: central 90 % posterior intervals; crosses: windows that failed a
 diagnostic (R-hat &gt; {RHAT_MAX} or bulk ESS &lt; {ESS_MIN:g}); dashed lines: changes.</p>
 <img src="series.png" alt="each quantity against time">
 <h2>Changes</h2><ul>{change_items}</ul>

@@ -4,8 +4,9 @@ Run folder layout (``--out DIR``)::
 
     DIR/run.json              what the series is (tracks file's checksum, card, window, step, options, seed):
                               a rerun with other settings is refused
-    DIR/windows/<k>/          window k: its rows as a tracks file (tracks.csv) and the complete fit folder
-                              ``vida fit windows/<k>/tracks.csv --seed <fit seed> ...`` writes
+    DIR/tracks/<k>.csv        window k's rows as a tracks file
+    DIR/windows/<k>/          window k's complete fit folder, as ``vida fit tracks/<k>.csv --seed <fit seed> ...``
+                              writes it (staged and swapped in whole, so a killed fit leaves none)
     DIR/records.jsonl.gz      one record per finished window (:mod:`vida_bayes.batch.records`)
     DIR/series.csv, series.nc, series.json, index.html, series.png   the series (rewritten after every run)
 
@@ -13,6 +14,11 @@ Window ``k`` is fitted with the seed ``SeedSequence([seed, k])`` gives (:func:`w
 so the fits do not depend on the executor; a window with a record is done, one
 without is fitted again (its folder rewritten whole), so a rerun after an
 interruption finishes the rest and nothing is lost or fitted twice.
+
+The output rules of the other commands hold (:mod:`vida_bayes._outputs`): ``DIR`` is checked
+before any work (new, empty, or a folder a ``vida`` command wrote; no input inside it), one
+``vida series`` writes it at a time (a second one is refused with one line), and every input
+is read and checked before ``DIR`` is created, so bad input leaves nothing behind.
 """
 from __future__ import annotations
 
@@ -25,6 +31,7 @@ import numpy as np
 
 from .._errors import VidaInputError
 from .._io import sha256_file, write_json_atomic, write_text_atomic
+from .._outputs import check_output_folder, output_lock
 from ..batch import Failure, Task, append_record, check_executor_args, compact, connect_dask, default_jobs, describe, read_records, run_tasks
 from ..cards import Card, load_card
 from ..fit.api import fit_tracks
@@ -121,6 +128,14 @@ def run_series(tracks, out, *, card="generic_oscillator", window: float, step: f
     dict
         The content of ``series.json`` plus ``n_new`` and ``wall_time_s``.
     """
+    check_output_folder(out, inputs=[tracks, None if isinstance(card, Card) else card])
+    with output_lock(out):
+        return _run_locked(tracks, Path(out), card, window, step, max_invalid, seed, fit_options, reports, jobs, dask,
+                           client, progress, command, should_stop)
+
+
+def _run_locked(tracks, out, card, window, step, max_invalid, seed, fit_options, reports, jobs, dask, client, progress,
+                command, should_stop) -> dict:
     from ._outputs import write_series
 
     card = card if isinstance(card, Card) else load_card(card)
@@ -133,7 +148,6 @@ def run_series(tracks, out, *, card="generic_oscillator", window: float, step: f
     sig = read_signal(tracks, column=fit_options.get("signal"), fps=fit_options.get("fps"))
     plan = plan_windows(sig.t_all, sig.ok_all, window, step)
     check_record(card, plan[0].n_rows, sig.dt)
-    out = Path(out)
     cfg = {"format_version": FORMAT_VERSION, "tracks": str(tracks), "tracks_sha256": sha256_file(tracks),
            "card": card.name, "card_sha256": _card_sha(card), "window_s": float(window),
            "step_s": float(step if step is not None else window), "max_invalid": float(max_invalid),
@@ -157,7 +171,7 @@ def run_series(tracks, out, *, card="generic_oscillator", window: float, step: f
         if w.index in done:
             continue
         wdir = out / "windows" / str(w.index)
-        csv = wdir / "tracks.csv"
+        csv = out / "tracks" / f"{w.index}.csv"
         write_text_atomic(csv, format_table({h: table[h][w.row0:w.row1] for h in header}))
         opts = {k: v for k, v in fit_options.items() if k != "fps"}
         tasks.append(Task(w.index, [int(seed), w.index], (str(csv), str(wdir), card, window_seed(seed, w.index), opts, bool(reports))))
