@@ -1,6 +1,8 @@
 """The batch executor: the same outcomes serially, on local processes and on Dask; failures; resuming."""
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -109,3 +111,28 @@ def test_vida_fit_over_files_with_a_bad_one_is_refused_before_any_fit(tmp_path, 
     err = capsys.readouterr().err.strip()
     assert rc == 2 and len(err.splitlines()) == 1 and "bad.csv" in err and "not a number" in err
     assert not (tmp_path / "batch").exists()
+
+
+def worker_threads(index: int) -> dict:
+    """What a worker runs with: its pid, its thread-count variables, its BLAS pool's size (if threadpoolctl is there)."""
+    from vida_bayes.batch.executor import THREAD_VARS
+
+    try:
+        from threadpoolctl import threadpool_info
+
+        blas = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+    except ImportError:
+        blas = None
+    return {"pid": os.getpid(), "env": {v: os.environ.get(v) for v in THREAD_VARS}, "blas": blas}
+
+
+def test_local_workers_run_one_thread_each_and_live_across_tasks():
+    from vida_bayes.batch.executor import THREAD_VARS
+
+    before = {v: os.environ.get(v) for v in THREAD_VARS}
+    out = [o for _, o in run_tasks(worker_threads, [Task(i, i, (i,)) for i in range(6)], jobs=2)]
+    assert all(o["env"] == {v: "1" for v in THREAD_VARS} for o in out)
+    if out[0]["blas"] is not None:
+        assert all(o["blas"] and set(o["blas"]) == {1} for o in out)  # NumPy's BLAS pool was sized with the variables set
+    assert len({o["pid"] for o in out}) <= 2  # six tasks, two processes: the workers are kept, not started per task
+    assert {v: os.environ.get(v) for v in THREAD_VARS} == before  # this process's own environment is untouched

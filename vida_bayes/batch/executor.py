@@ -12,8 +12,10 @@ The caller keeps what is done (:mod:`.records`) and gives only the tasks left
 on a rerun: that is what makes a batch resumable.
 
 * ``jobs == 1``: in this process, one task after another.
-* ``jobs > 1``: a local pool of spawned processes, one thread each (``OMP_NUM_THREADS=1``
-  and friends, as Dask's nanny does).  A worker that dies (killed, out of memory)
+* ``jobs > 1``: a local pool of spawned processes, kept alive across the tasks, one thread
+  each: ``OMP_NUM_THREADS=1`` and friends (as Dask's nanny sets them) are in each worker's
+  environment from its start, before it imports NumPy, so ``jobs`` workers use ``jobs`` cores
+  and not ``jobs`` times the BLAS pool's threads.  A worker that dies (killed, out of memory)
   breaks the whole pool; the pool is restarted and the unfinished tasks submitted
   again, so only a task caught in :data:`MAX_POOL_BREAKS` breaks fails.
 * a ``dask.distributed.Client`` (:func:`connect_dask`): ``client.map`` over the tasks,
@@ -35,7 +37,8 @@ from .._errors import VidaInputError
 #: Seconds to wait for a Dask scheduler before giving up.
 DASK_CONNECT_TIMEOUT_S = 5.0
 #: Thread-count variables set to 1 in local workers (as Dask's nanny does): one core per task.
-_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS",
+               "NUMEXPR_NUM_THREADS")
 #: Longest the main thread waits for a task before it checks for a pending signal (s).
 WAIT_POLL_S = 0.5
 #: A task in flight when a worker process died this many times is reported as failed.
@@ -145,18 +148,34 @@ def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and stops the pool
 
 
+class _OneThreadProcess(mp.context.SpawnProcess):
+    """A spawned process started with :data:`THREAD_VARS` at 1 in its environment.
+
+    The pool starts its workers when tasks are submitted, not when it is made, and a spawned
+    child reads its environment (and imports NumPy, with the BLAS pool's size) as it starts:
+    so the variables are set around each start, and this process's own are left as they were.
+    """
+
+    @staticmethod
+    def _Popen(process_obj):
+        saved = {v: os.environ.get(v) for v in THREAD_VARS}
+        os.environ.update({v: "1" for v in THREAD_VARS})
+        try:
+            return mp.context.SpawnProcess._Popen(process_obj)
+        finally:
+            for v, old in saved.items():
+                if old is None:
+                    os.environ.pop(v, None)
+                else:
+                    os.environ[v] = old
+
+
+class _OneThreadContext(mp.context.SpawnContext):
+    Process = _OneThreadProcess
+
+
 def _new_pool(jobs: int):
-    saved = {v: os.environ.get(v) for v in _THREAD_VARS}
-    for v in _THREAD_VARS:
-        os.environ[v] = "1"
-    try:
-        return ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"), initializer=_worker_init)
-    finally:
-        for v, old in saved.items():
-            if old is None:
-                os.environ.pop(v, None)
-            else:
-                os.environ[v] = old
+    return ProcessPoolExecutor(max_workers=jobs, mp_context=_OneThreadContext(), initializer=_worker_init)
 
 
 def _stop_pool(ex) -> None:
