@@ -411,3 +411,22 @@ def test_import_is_cheap():
     code = "import sys, vida_bayes.synthesis, vida_bayes.synthesis.scenes; print('cv2' in sys.modules, 'matplotlib' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["False", "False"]
+
+
+def test_clips_rendered_on_two_workers_equal_the_serial_batch(tree_fit, shrub_out, tmp_path, capsys):
+    """--jobs 2: the ensemble and chunks of draws rendered apart; every file is the serial run's, byte for byte."""
+    card = shrub_out.parent / "small.toml"  # the serial batch's own card file (its path is in the summary)
+    code = main(["synth", str(tree_fit), "--scene", "shrub", "--scene-card", str(card), "--draws", "12", "--fps", "10",
+                 "--seed", "1", "--jobs", "2", "--no-progress", "--out", str(tmp_path / "par")])
+    assert code == 0
+    capsys.readouterr()
+    serial = sorted(p.name for p in shrub_out.iterdir())
+    assert sorted(p.name for p in (tmp_path / "par").iterdir()) == serial and "draw_11.mp4" in serial
+    for name in serial:
+        if name == "synth_summary.json":
+            a, b = (json.loads((d / name).read_text()) for d in (shrub_out, tmp_path / "par"))
+            assert b["provenance"].pop("executor") == "local pool, 2 process(es)"
+            assert {k: v for k, v in a.items() if k != "provenance"} == {k: v for k, v in b.items() if k != "provenance"}
+        elif name != "fig10_check.png":  # the plot's metadata may name the time it was drawn
+            assert (shrub_out / name).read_bytes() == (tmp_path / "par" / name).read_bytes(), name
+    assert _clip(tmp_path / "par" / "ensemble.mp4") == _clip(shrub_out / "ensemble.mp4")

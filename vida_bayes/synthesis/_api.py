@@ -10,6 +10,7 @@ import numpy as np
 
 from .. import __version__
 from .._errors import VidaInputError
+from ..batch import Failure, Task, check_executor_args, connect_dask, describe, run_tasks
 from .._io import atomic_path, staged_output_dir, write_json_atomic, write_text_atomic
 from .._progress import progress_bar
 from .._outputs import check_output_folder
@@ -111,11 +112,17 @@ def draw_csv(traj: dict, scene, t_abs, d: int) -> str:
     return ",".join(names) + "\n" + body + "\n"
 
 
-def _render(stage: Path, scene, traj, frames, n_frames, fps, size, alpha, label, idx, progress):
+def _render(stage: Path, scene, traj, frames, n_frames, fps, size, alpha, label, idx, progress, clips=None, ensemble=True):
+    """Write ``draw_<d>.mp4`` for the draws ``clips`` (default all) and, with ``ensemble``, ``ensemble.mp4``.
+
+    One pass over the frames; each draw's clip and the ensemble are drawn the same way whichever
+    of them one call writes, so clips rendered apart (:func:`render_part`) equal those of one call.
+    """
     import cv2  # OpenCV is slow to import: only where frames are read or drawn
 
     n_draws = len(idx)
-    names = [f"draw_{k}.mp4" for k in range(n_draws)] + ["ensemble.mp4"]
+    clips = list(range(n_draws)) if clips is None else list(clips)
+    names = [f"draw_{k}.mp4" for k in clips] + (["ensemble.mp4"] if ensemble else [])
     fourcc = cv2.VideoWriter_fourcc(*"mp4v")
     with contextlib.ExitStack() as stack:
         tmps = [stack.enter_context(atomic_path(stage / nm)) for nm in names]
@@ -129,13 +136,16 @@ def _render(stage: Path, scene, traj, frames, n_frames, fps, size, alpha, label,
             font = cv2.FONT_HERSHEY_SIMPLEX
             for f, base in enumerate(progress_bar(frames, total=n_frames, desc=f"vida synth {scene.name}", unit="frame",
                                                   enabled=progress)):
-                ens = base.copy()
-                for d in range(n_draws):
+                for w, d in enumerate(clips):
                     img = base.copy()
                     scene.draw(img, traj, d, f)
                     if label:
                         cv2.putText(img, f"draw {d} (posterior #{idx[d]})", (8, 18), font, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
-                    writers[d].write(img)
+                    writers[w].write(img)
+                if not ensemble:
+                    continue
+                ens = base.copy()
+                for d in range(n_draws):
                     layer = ens.copy()
                     scene.draw(layer, traj, d, f)
                     cv2.addWeighted(layer, alpha, ens, 1 - alpha, 0, dst=ens)
@@ -146,6 +156,47 @@ def _render(stage: Path, scene, traj, frames, n_frames, fps, size, alpha, label,
             for wr in writers:
                 wr.release()
     return names
+
+
+#: Draws per rendering task when the clips are rendered on an executor (``--jobs N`` / ``--dask``).
+DRAWS_PER_TASK = 8
+
+
+def render_part(stage, scene, traj, video, offset, n_frames, fps, size, background, alpha, label, idx, clips, ensemble):
+    """One rendering task of a parallel ``vida synth``: the clips of the draws ``clips`` (and the ensemble).
+
+    Module-level so the executor can send it to a worker; it reads the frames itself (the
+    video from ``offset``, or the plain background) and writes into the shared ``stage``.
+    """
+    frames = _frames(video, offset, n_frames, size, background)
+    return _render(Path(stage), scene, traj, frames, n_frames, fps, size, alpha, label, idx, False,
+                   clips=clips, ensemble=ensemble)
+
+
+def _render_batch(stage, scene, traj, video, offset, n_frames, fps, size, background, alpha, label, idx, progress,
+                  jobs, client):
+    """Every clip: in one pass here (``jobs == 1``, no client), else as tasks on the batch executor.
+
+    The tasks are the ensemble (every draw drawn over each frame: the longest, so first) and
+    chunks of :data:`DRAWS_PER_TASK` draws' own clips; the files are the serial run's.
+    """
+    n_draws = len(idx)
+    if client is None and jobs == 1:
+        frames = _frames(video, offset, n_frames, size, background)
+        return _render(stage, scene, traj, frames, n_frames, fps, size, alpha, label, idx, progress)
+    chunks = [list(range(a, min(a + DRAWS_PER_TASK, n_draws))) for a in range(0, n_draws, DRAWS_PER_TASK)]
+    parts = [([], True)] + [(c, False) for c in chunks]
+    tasks = [Task(k, None, (str(stage), scene, traj, None if video is None else str(video), offset, n_frames, fps, size,
+                            background, alpha, label, idx, clips, ens)) for k, (clips, ens) in enumerate(parts)]
+    bar = progress_bar(None, total=len(tasks), desc=f"vida synth {scene.name}", unit="task", enabled=progress)
+    try:
+        for task, outcome in run_tasks(render_part, tasks, jobs=jobs, client=client, key_prefix=f"vida-synth-{stage.name}"):
+            if isinstance(outcome, Failure):
+                raise RuntimeError(f"rendering task {task.index} failed:\n{outcome.error}")
+            bar.update(1)
+    finally:
+        bar.close()
+    return [f"draw_{k}.mp4" for k in range(n_draws)] + ["ensemble.mp4"]
 
 
 def _spread(traj, scene) -> dict:
@@ -169,7 +220,8 @@ def _usd_provenance(summary: dict, fit) -> dict:
 
 
 def synthesize(fit_dir, out, *, scene: str = "shrub", draws: int = 20, scene_card=None, video=None, seed: int = 0,
-               fps: float | None = None, progress: bool = False, command=None, usd: bool = False) -> dict:
+               fps: float | None = None, progress: bool = False, command=None, usd: bool = False,
+               jobs: int | None = None, dask: str | None = None, client=None) -> dict:
     """Drive a synthetic scene with posterior draws of a fit's phenomenon and write the batch.
 
     Parameters
@@ -194,6 +246,11 @@ def synthesize(fit_dir, out, *, scene: str = "shrub", draws: int = 20, scene_car
         Also write the batch as a USD stage, ``<scene>.usdc``: one variant
         per draw plus ``ensemble`` (:mod:`vida_bayes.synthesis.usd`).  Needs
         ``usd-core``; checked before any work.
+    jobs, dask, client
+        Render the clips on ``jobs`` local processes or a Dask cluster (an address, or a
+        ``dask.distributed.Client``) through :mod:`vida_bayes.batch`; by default in this process.
+        The trajectories are simulated here either way and the files are the same whatever the
+        executor (the workers must share the output's file system).
 
     Returns
     -------
@@ -208,6 +265,7 @@ def synthesize(fit_dir, out, *, scene: str = "shrub", draws: int = 20, scene_car
 
         require_pxr()  # fail before any work when usd-core is missing
     check_output_folder(out, inputs=[fit_dir, scene_card, video])  # out is replaced whole: never over an input
+    check_executor_args(jobs, dask, client)
     card = load_scene_card(cls, scene_card)
     fit = read_fit(fit_dir, cls.needs)
     idx = select_draws(fit.n_draws, int(draws), seed)
@@ -272,9 +330,16 @@ def synthesize(fit_dir, out, *, scene: str = "shrub", draws: int = 20, scene_car
         for d in range(len(idx)):
             write_text_atomic(stage / f"draw_{d}.csv", draw_csv(traj, obj, t_abs, d))
             csvs.append(f"draw_{d}.csv")
-        frames = _frames(video, offset, n_frames, (w, h), background)
-        clips = _render(stage, obj, traj, frames, n_frames, fps_out, (w, h), card["render"]["ensemble_alpha"],
-                        label, idx, progress)
+        own_client = dask is not None
+        if own_client:
+            client = connect_dask(dask)
+        try:
+            clips = _render_batch(stage, obj, traj, video, offset, n_frames, fps_out, (w, h), background,
+                                  card["render"]["ensemble_alpha"], label, idx, progress, jobs or 1, client)
+        finally:
+            if own_client:
+                client.close()
+        summary["provenance"]["executor"] = describe(jobs or 1, client)
         summary["files"] = {"trajectories": "trajectories.nc", "csv": csvs, "clips": clips}
         if usd:
             summary["files"]["usd"] = f"{scene}.usdc"

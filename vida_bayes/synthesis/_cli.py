@@ -26,6 +26,11 @@ def register(sub) -> None:
     p.add_argument("--fps", type=A.positive_float, default=None, help="output frame rate without --video (default the fit's)")
     p.add_argument("--usd", action="store_true",
                    help="also write <scene>.usdc: a USD stage with one variant per draw plus 'ensemble' (needs usd-core)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--jobs", type=A.positive_int, default=None,
+                   help="render the clips on N local worker processes (default: in this process)")
+    g.add_argument("--dask", metavar="ADDRESS", type=A.name, default=None,
+                   help="render the clips on an existing Dask cluster, e.g. tcp://HOST:8786 (workers sharing --out's file system)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--out", required=True, metavar="DIR", type=A.path, help="folder to write (replaced whole if it holds an earlier output)")
     p.set_defaults(func=run)
@@ -65,7 +70,7 @@ def run(args) -> int:
 
         s = synthesize(args.fit_dir, args.out, scene=args.scene, draws=args.draws, scene_card=args.scene_card,
                        video=args.video, seed=args.seed, fps=args.fps, progress=not args.no_progress, command=args._argv,
-                       usd=args.usd)
+                       usd=args.usd, jobs=args.jobs, dask=args.dask)
     print(f"{s['scene']}: {s['n_draws']} draws x {s['n_frames']} frames at {s['fps']:.4g} fps, "
           f"{s['frame_size'][0]}x{s['frame_size'][1]} px")
     chk = s["fig10_check"]
