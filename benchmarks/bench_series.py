@@ -19,9 +19,13 @@ Parts (``--parts``, all by default), each on simulated records from the shipped 
 Usage (an idle machine: the defaults are a 1-hour record at 30 fps, 10-minute windows)::
 
     .venv/bin/python benchmarks/bench_series.py [--duration 3600] [--fps 30] [--window 600]
-        [--seeds 20] [--parts wind f0 false_alarm throughput interrupt] [--out reports/bench_series.md]
+        [--seeds 20] [--parts wind f0 false_alarm throughput interrupt] [--out reports/bench_series.md] [--append]
 
 The record is cut at half its duration, so ``--window`` should divide ``--duration / 2``.
+``--append`` adds this run's sections to ``--out`` (runs of different sizes in one report).
+This process runs NumPy with one BLAS thread, as the executor's workers do, so "1 worker"
+is one core.  Each timing records the 1-minute load average before and after it and the CPU
+seconds of this process and its children: on a shared machine the wall times alone mislead.
 """
 from __future__ import annotations
 
@@ -36,7 +40,11 @@ import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
+# one BLAS/OpenMP thread here too (set before NumPy is imported), as in the executor's workers
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -81,6 +89,30 @@ def two_halves(folder: Path, first: Path, second: Path, duration: float, fps: fl
     return path
 
 
+class Clock:
+    """Wall and CPU seconds (this process and its reaped children) and the 1-minute load around a block."""
+
+    def __enter__(self):
+        self.load0 = os.getloadavg()[0]
+        self.t0, self.c0 = time.perf_counter(), self._cpu()
+        return self
+
+    def __exit__(self, *exc):
+        self.wall = time.perf_counter() - self.t0
+        self.cpu = self._cpu() - self.c0
+        self.load1 = os.getloadavg()[0]
+
+    @staticmethod
+    def _cpu():
+        import resource
+
+        return sum(resource.getrusage(w).ru_utime + resource.getrusage(w).ru_stime
+                   for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+
+    def text(self):
+        return f"{self.wall:.0f} s wall, {self.cpu:.0f} CPU s, load {self.load0:.1f} → {self.load1:.1f}"
+
+
 #: The card the records are fitted with (``--fit-model``; the records are always simulated from the tree card).
 FIT_MODEL = {"card": str(CARD)}
 
@@ -93,9 +125,8 @@ def _series(tracks, out, window, **kw):
 def part_wind(tmp, a):
     slow, fast = _card_with(tmp, "wind4", mean_speed=4.0), _card_with(tmp, "wind7", mean_speed=7.0)
     tracks = two_halves(tmp, slow, fast, a.duration, a.fps, 1)
-    t0 = time.perf_counter()
-    s = _series(tracks, tmp / "wind", a.window, jobs=a.jobs)
-    wall = time.perf_counter() - t0
+    with Clock() as clock:
+        s = _series(tracks, tmp / "wind", a.window, jobs=a.jobs)
     half = a.duration / 2
     rows, covered = [], 0
     for w in s["windows"]:
@@ -109,7 +140,7 @@ def part_wind(tmp, a):
               and by_start(s, t["after_window"]) == half]
     listed = [c for c in s["changes"] if c["quantity"] == "wind_mean_speed"]
     lines = [f"Record {a.duration:g} s at {a.fps:g} fps, mean wind 4 → 7 m/s at {half:g} s, windows of {a.window:g} s "
-             f"({wall:.0f} s wall on {a.jobs} local workers).", "",
+             f"({clock.text()} on {a.jobs} local workers).", "",
              "| window | span (s) | true mean wind | q05 | q50 | q95 | covered | diagnostics ok |", "|---|---|---|---|---|---|---|---|",
              *rows, "", f"Covered in {covered} of {len(s['windows'])} windows (criterion: ≥ 5 of 6)."]
     if across:
@@ -129,13 +160,14 @@ def part_f0(tmp, a):
     before = _card_with(tmp, "tree_f0", mean_speed=6.0)
     after = _card_with(tmp, "tree_f0_drop", omega0=6.2832 * 0.95)
     tracks = two_halves(tmp, before, after, a.duration, a.fps, 2)
-    s = _series(tracks, tmp / "f0", a.window, jobs=a.jobs)
+    with Clock() as clock:
+        s = _series(tracks, tmp / "f0", a.window, jobs=a.jobs)
     half = a.duration / 2
     across = [t for t in s["change_check"]["tests"] if t["quantity"] == "f0" and by_start(s, t["after_window"]) == half]
     if not across:
         return "no f0 test across the step (a window skipped or failed)"
     t = across[0]
-    return (f"f0 1 Hz → 0.95 Hz at {half:g} s: across the step P = {t['probability']:.4f} (threshold "
+    return (f"f0 1 Hz → 0.95 Hz at {half:g} s ({clock.text()}): across the step P = {t['probability']:.4f} (threshold "
             f"{s['change_check']['threshold']:.4f}), ratio {t['ratio_q50']:.4f} [{t['ratio_q05']:.4f}, {t['ratio_q95']:.4f}], "
             f"covers 0.95: {t['ratio_q05'] <= 0.95 <= t['ratio_q95']}. Changes listed: "
             f"{json.dumps([(c['quantity'], c['before_window'], c['after_window']) for c in s['changes']])}")
@@ -143,33 +175,52 @@ def part_f0(tmp, a):
 
 def part_false_alarm(tmp, a):
     card = _card_with(tmp, "wind6", mean_speed=6.0)
-    alarms, listed = 0, []
-    for seed in range(a.seeds):
-        tracks = two_halves(tmp, card, card, a.duration, a.fps, 100 + seed)
-        s = _series(tracks, tmp / f"const-{seed}", a.window, jobs=a.jobs)
-        alarms += bool(s["changes"])
-        listed += [(seed, c["quantity"], c["before_window"], c["after_window"], round(c["probability"], 5)) for c in s["changes"]]
-    return (f"{a.seeds} constant-wind records (6 m/s): {alarms} with a change listed "
-            f"(false-alarm rate {alarms / a.seeds:.3f}; the threshold bounds it by 0.05). Listed: {listed}")
+    alarms, listed, n_tests, smallest = 0, [], 0, []
+    with Clock() as clock:
+        for seed in range(a.seeds):
+            tracks = two_halves(tmp, card, card, a.duration, a.fps, 100 + seed)
+            s = _series(tracks, tmp / f"const-{seed}", a.window, jobs=a.jobs)
+            alarms += bool(s["changes"])
+            n_tests += s["change_check"]["n_tests"]
+            listed += [(seed, c["quantity"], c["before_window"], c["after_window"], round(c["probability"], 5)) for c in s["changes"]]
+            smallest += [1 - t["probability"] for t in s["change_check"]["tests"]]
+            threshold = s["change_check"]["threshold"]
+    smallest = np.array(smallest)
+    lo, hi = _binomial_interval(alarms, a.seeds)
+    return (f"{a.seeds} constant-wind records (6 m/s), {n_tests} tests in all ({clock.text()}): {alarms} series with a change "
+            f"listed: family-wise false-alarm rate {alarms / a.seeds:.3f} (95 % interval {lo:.3f}–{hi:.3f}; the threshold "
+            f"{threshold:.5f} bounds it by 0.05 for calibrated posteriors). Listed: {listed}. Per test, the share with "
+            f"1 − P below 0.025, 0.05 and 0.25 (calibrated: 0.05, 0.10, 0.50): "
+            f"{np.mean(smallest < 0.025):.3f}, {np.mean(smallest < 0.05):.3f}, {np.mean(smallest < 0.25):.3f}.")
+
+
+def _binomial_interval(k: int, n: int) -> tuple[float, float]:
+    """Clopper–Pearson 95 % interval of a rate ``k / n``."""
+    from scipy.stats import beta
+
+    return (0.0 if k == 0 else float(beta.ppf(0.025, k, n - k + 1)), 1.0 if k == n else float(beta.ppf(0.975, k + 1, n - k)))
 
 
 def part_throughput(tmp, a, tracks):
     from dask.distributed import Client, LocalCluster
 
-    times = {}
+    clocks = {}
     for jobs in (1, 2):
-        t0 = time.perf_counter()
-        _series(tracks, tmp / f"tp-{jobs}", a.window, jobs=jobs)
-        times[f"{jobs} local worker(s)"] = time.perf_counter() - t0
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        with Client(cluster, set_as_default=False) as client:
-            t0 = time.perf_counter()
-            _series(tracks, tmp / "tp-dask", a.window, client=client)
-            times["Dask LocalCluster, 2 workers"] = time.perf_counter() - t0
+        with Clock() as clocks[f"{jobs} local worker(s)"]:
+            _series(tracks, tmp / f"tp-{jobs}", a.window, jobs=jobs)
+    with Clock() as whole:  # the Dask workers' CPU is known once they have exited: counted with the cluster's start-up
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+            with Client(cluster, set_as_default=False) as client:
+                with Clock() as clocks["Dask LocalCluster, 2 workers"]:
+                    _series(tracks, tmp / "tp-dask", a.window, client=client)
+    clocks["Dask LocalCluster, 2 workers"].cpu = whole.cpu
     csvs = [(tmp / d / "series.csv").read_text() for d in ("tp-1", "tp-2", "tp-dask")]
-    lines = ["| executor | wall (s) |", "|---|---|", *(f"| {k} | {v:.1f} |" for k, v in times.items()), "",
-             f"Speed-up 1 → 2 local workers: {times['1 local worker(s)'] / times['2 local worker(s)']:.2f}× (criterion ≥ 1.8×); "
-             f"1 → Dask 2 workers: {times['1 local worker(s)'] / times['Dask LocalCluster, 2 workers']:.2f}×. "
+    one, two, dask = (clocks[k] for k in ("1 local worker(s)", "2 local worker(s)", "Dask LocalCluster, 2 workers"))
+    lines = ["| executor | wall (s) | CPU (s) | cores busy (CPU / wall) | load before → after |", "|---|---|---|---|---|",
+             *(f"| {k} | {c.wall:.1f} | {c.cpu:.1f} | {c.cpu / c.wall:.2f} | {c.load0:.1f} → {c.load1:.1f} |" for k, c in clocks.items()),
+             "", f"Speed-up 1 → 2 local workers: {one.wall / two.wall:.2f}× (criterion ≥ 1.8×); "
+             f"1 → Dask 2 workers: {one.wall / dask.wall:.2f}×. CPU of 2 local workers over 1: {two.cpu / one.cpu:.2f} "
+             f"(the workers' start-up and the extra process); the Dask CPU includes the cluster's start-up. "
              f"series.csv identical across the three: {len(set(csvs)) == 1}."]
     return "\n".join(lines)
 
@@ -209,11 +260,13 @@ def main(argv=None):
     p.add_argument("--fit-model", default=str(CARD),
                    help="card the windows are fitted with (default the tree card; a lighter one for throughput alone)")
     p.add_argument("--out", default=str(ROOT / "reports" / "bench_series.md"))
+    p.add_argument("--append", action="store_true", help="add this run's sections to --out instead of replacing it")
     a = p.parse_args(argv)
     FIT_MODEL["card"] = a.fit_model
-    sections = [f"# vida series benchmark\n\n`{' '.join(['benchmarks/bench_series.py', *(argv or sys.argv[1:])])}` "
-                f"on {os.cpu_count()} cores, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; windows fitted with "
-                f"{Path(a.fit_model).name}.\n"]
+    head = "" if a.append else "# vida series benchmark\n\n"
+    sections = [f"{head}## Run: `{' '.join(['benchmarks/bench_series.py', *(argv or sys.argv[1:])])}`\n\n"
+                f"On {os.cpu_count()} cores, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, 1-minute load "
+                f"{os.getloadavg()[0]:.1f} at the start; windows fitted with {Path(a.fit_model).name}."]
     with tempfile.TemporaryDirectory(prefix="bench_series_") as d:
         tmp = Path(d)
         tracks = None
@@ -221,20 +274,23 @@ def main(argv=None):
             text, tracks = part_wind(tmp, a) if "wind" in a.parts else (None, two_halves(
                 tmp, _card_with(tmp, "wind4", mean_speed=4.0), _card_with(tmp, "wind7", mean_speed=7.0), a.duration, a.fps, 1))
             if text:
-                sections.append("## Wind step\n\n" + text)
+                sections.append("### Wind step\n\n" + text)
         if "f0" in a.parts:
-            sections.append("## Natural frequency drop\n\n" + part_f0(tmp, a))
+            sections.append("### Natural frequency drop\n\n" + part_f0(tmp, a))
         if "false_alarm" in a.parts:
-            sections.append("## False alarms\n\n" + part_false_alarm(tmp, a))
+            sections.append("### False alarms\n\n" + part_false_alarm(tmp, a))
         if "throughput" in a.parts:
-            sections.append("## Throughput\n\n" + part_throughput(tmp, a, tracks))
+            sections.append("### Throughput\n\n" + part_throughput(tmp, a, tracks))
         if "interrupt" in a.parts:
-            sections.append("## Interruption\n\n" + part_interrupt(tmp, a, tracks))
+            sections.append("### Interruption\n\n" + part_interrupt(tmp, a, tracks))
     not_run = [x for x in ("wind", "f0", "false_alarm", "throughput", "interrupt") if x not in a.parts]
     if not_run:
         sections.append("Not run: " + ", ".join(not_run) + ".")
     Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(a.out).write_text("\n\n".join(sections) + "\n")
+    text = "\n\n".join(sections) + "\n"
+    if a.append and Path(a.out).is_file():
+        text = Path(a.out).read_text().rstrip("\n") + "\n\n" + text
+    Path(a.out).write_text(text)
     print("\n\n".join(sections))
 
 
