@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -36,8 +37,10 @@ def _small_card(folder: Path) -> Path:
 
 
 def _ranks(out: Path) -> dict:
-    recs = [json.loads(p.read_text()) for p in sorted((out / "sims").glob("sim_*.json"))]
-    return {r["index"]: {k: v["rank"] for k, v in r.get("parameters", {}).items()} for r in recs}
+    """Each simulation's ranks, from the run's records file (``records.jsonl.gz``)."""
+    from vida_bayes.batch import read_records
+
+    return {r["index"]: {k: v["rank"] for k, v in r.get("parameters", {}).items()} for r in read_records(out)}
 
 
 def main(argv=None) -> int:
@@ -113,6 +116,7 @@ def main(argv=None) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps({"card": str(args.card), "results": results, "identical_ranks": same,
                                                "loadavg": load, "cpu_count": os.cpu_count()}, indent=2) + "\n")
+    shutil.rmtree(tmp, ignore_errors=True)
     return 0
 
 
