@@ -159,18 +159,37 @@ def by_start(s, window):
 def part_f0(tmp, a):
     before = _card_with(tmp, "tree_f0", mean_speed=6.0)
     after = _card_with(tmp, "tree_f0_drop", omega0=6.2832 * 0.95)
-    tracks = two_halves(tmp, before, after, a.duration, a.fps, 2)
-    with Clock() as clock:
-        s = _series(tracks, tmp / "f0", a.window, jobs=a.jobs)
     half = a.duration / 2
-    across = [t for t in s["change_check"]["tests"] if t["quantity"] == "f0" and by_start(s, t["after_window"]) == half]
-    if not across:
-        return "no f0 test across the step (a window skipped or failed)"
-    t = across[0]
-    return (f"f0 1 Hz → 0.95 Hz at {half:g} s ({clock.text()}): across the step P = {t['probability']:.4f} (threshold "
-            f"{s['change_check']['threshold']:.4f}), ratio {t['ratio_q50']:.4f} [{t['ratio_q05']:.4f}, {t['ratio_q95']:.4f}], "
-            f"covers 0.95: {t['ratio_q05'] <= 0.95 <= t['ratio_q95']}. Changes listed: "
-            f"{json.dumps([(c['quantity'], c['before_window'], c['after_window']) for c in s['changes']])}")
+    lines, covered, detected = [], 0, 0
+    with Clock() as clock:
+        for k in range(a.f0_seeds):
+            tracks = two_halves(tmp, before, after, a.duration, a.fps, 2 + k)
+            s = _series(tracks, tmp / f"f0-{k}", a.window, jobs=a.jobs)
+            across = [t for t in s["change_check"]["tests"] if t["quantity"] == "f0" and by_start(s, t["after_window"]) == half]
+            if not across:
+                lines.append(f"| {2 + k} | no f0 test across the step (a window skipped or failed) | | | | |")
+                continue
+            t = across[0]
+            listed = any(c["quantity"] == "f0" and c["after_window"] == t["after_window"] for c in s["changes"])
+            ok = t["ratio_q05"] <= 0.95 <= t["ratio_q95"]
+            covered += ok
+            detected += listed
+            f0s = []
+            for w in s["windows"]:
+                p = json.loads((tmp / f"f0-{k}" / w["fit_folder"] / "summary.json").read_text())["parameters"]["f0"]
+                truth = 1.0 if w["end_s"] <= half + 1e-9 else 0.95
+                f0s.append("yes" if p["q05"] <= truth <= p["q95"] else f"no ({p['q05']:.4f}–{p['q95']:.4f})")
+            others = [(c["quantity"], c["before_window"], c["after_window"]) for c in s["changes"] if c is not None
+                      and not (c["quantity"] == "f0" and c["after_window"] == t["after_window"])]
+            lines.append(f"| {2 + k} | {t['probability']:.4f} | {'yes' if listed else 'no'} | {t['ratio_q50']:.4f} "
+                         f"[{t['ratio_q05']:.4f}, {t['ratio_q95']:.4f}] | {'yes' if ok else 'no'} | "
+                         f"{', '.join(f0s)} | {json.dumps(others) if others else 'none'} |")
+    return "\n".join([
+        f"f0 1 Hz → 0.95 Hz at {half:g} s (mean wind 6 m/s throughout), {a.f0_seeds} record(s) ({clock.text()}); "
+        f"threshold {s['change_check']['threshold']:.4f}.", "",
+        "| record seed | P across the step | listed | ratio [90 %] | covers 0.95 | each window's f0 interval covers its truth | other changes listed |",
+        "|---|---|---|---|---|---|---|", *lines, "",
+        f"Detected in {detected} of {a.f0_seeds}; the ratio's 90 % interval covers 0.95 in {covered} of {a.f0_seeds}."])
 
 
 def part_false_alarm(tmp, a):
@@ -254,7 +273,8 @@ def main(argv=None):
     p.add_argument("--duration", type=float, default=3600.0)
     p.add_argument("--fps", type=float, default=30.0)
     p.add_argument("--window", type=float, default=600.0)
-    p.add_argument("--seeds", type=int, default=20)
+    p.add_argument("--seeds", type=int, default=20, help="constant-wind records of the false_alarm part")
+    p.add_argument("--f0-seeds", type=int, default=1, help="records of the f0 part (each its own seed)")
     p.add_argument("--jobs", type=int, default=2)
     p.add_argument("--parts", nargs="+", default=["wind", "f0", "false_alarm", "throughput", "interrupt"])
     p.add_argument("--fit-model", default=str(CARD),

@@ -69,10 +69,9 @@ def track_video(video, points, *, patch: int = 31, start: float | None = None, e
 
         first, stop = st["first"], st["stop"]
         ms0 = cap.get(cv2.CAP_PROP_POS_MSEC)
-        rows_pos = [np.array([[x0, y0] for (x0, y0) in st["origins"]], dtype=float)]
-        rows_q = [np.ones(npt + nref)]
-        rows_ok = [np.ones(npt + nref, dtype=bool)]
-        frames, msecs = [first], [ms0]
+        rows = _Rows(npt + nref)
+        rows.add(np.array([[x0, y0] for (x0, y0) in st["origins"]], dtype=float), np.ones(npt + nref),
+                 np.ones(npt + nref, dtype=bool), first, ms0)
         total = None
         if stop is not None:
             total = stop - first
@@ -82,15 +81,10 @@ def track_video(video, points, *, patch: int = 31, start: float | None = None, e
         bar.update(1)
         reader = FrameReader(cap, first + 1, stop)
         try:
-            rows = _run_trackers(reader, trackers, npt + nref, bar)
+            _run_trackers(reader, trackers, rows, bar)
         finally:
             bar.close()
-        for pos, q, okk, k, ms in rows:
-            rows_pos.append(pos)
-            rows_q.append(q)
-            rows_ok.append(okk)
-            frames.append(k)
-            msecs.append(ms)
+        rows_pos, rows_q, rows_ok, frames, msecs = rows.arrays()
         n_read = frames[-1] + 1
         decoder_stopped = reader.ended_by_decoder
     finally:
@@ -99,8 +93,39 @@ def track_video(video, points, *, patch: int = 31, start: float | None = None, e
                    decoder_stopped, strict_decode, time_source, min_quality, t_start, preview, out)
 
 
-def _run_trackers(reader, trackers, n, bar):
-    rows = []
+class _Rows:
+    """The per-frame results, in arrays that grow by doubling: a few tens of bytes per frame and point.
+
+    (A list of small arrays per frame costs about ten times that, which an hour at 30 fps makes
+    tens of megabytes; the frames themselves are never kept.)
+    """
+
+    def __init__(self, n_tracks: int, capacity: int = 4096):
+        self.n = 0
+        self.pos = np.empty((capacity, n_tracks, 2))
+        self.q = np.empty((capacity, n_tracks))
+        self.ok = np.empty((capacity, n_tracks), dtype=bool)
+        self.frame = np.empty(capacity, dtype=np.int64)
+        self.ms = np.empty(capacity)
+
+    def add(self, pos, q, ok, frame, ms) -> None:
+        if self.n == len(self.frame):
+            for name in ("pos", "q", "ok", "frame", "ms"):
+                old = getattr(self, name)
+                new = np.empty((2 * len(old), *old.shape[1:]), dtype=old.dtype)
+                new[: self.n] = old[: self.n]
+                setattr(self, name, new)
+        k = self.n
+        self.pos[k], self.q[k], self.ok[k], self.frame[k], self.ms[k] = pos, q, ok, frame, ms
+        self.n += 1
+
+    def arrays(self):
+        """``(pos, q, ok, frame, ms)`` over the frames added (copies, trimmed)."""
+        return tuple(getattr(self, name)[: self.n].copy() for name in ("pos", "q", "ok", "frame", "ms"))
+
+
+def _run_trackers(reader, trackers, rows: _Rows, bar):
+    n = rows.pos.shape[1]
     for k, grey, ms in reader:
         pos = np.full((n, 2), np.nan)
         q = np.full(n, -1.0)
@@ -109,9 +134,8 @@ def _run_trackers(reader, trackers, n, bar):
             m = tr.update(grey, k)
             pos[j] = (m.x, m.y)
             q[j], okk[j] = m.quality, m.ok
-        rows.append((pos, q, okk, k, ms))
+        rows.add(pos, q, okk, k, ms)
         bar.update(1)
-    return rows
 
 
 def _finish(st, info, trackers, rows_pos, rows_q, rows_ok, frames, msecs, n_read, decoder_stopped,
@@ -141,9 +165,9 @@ def _finish(st, info, trackers, rows_pos, rows_q, rows_ok, frames, msecs, n_read
             warnings.append(f"the container's time stamps depart from frame/fps by up to {dev:.3f} s "
                             f"({'used as given' if time_source == 'container' else 'ignored: t = frame / fps'}"
                             "; check the frame rate or pass --fps)")
-    pos = np.stack(rows_pos)  # (N, P+R, 2) patch top-left
-    q = np.stack(rows_q)
-    okk = np.stack(rows_ok)
+    pos = np.asarray(rows_pos)  # (N, P+R, 2) patch top-left
+    q = np.asarray(rows_q)
+    okk = np.asarray(rows_ok)
     origins = np.array(st["origins"], dtype=float)
     disp = pos - origins[None]
     allp = np.array(st["pts"] + st["refs"], dtype=float)
