@@ -334,6 +334,11 @@ def test_an_output_folder_of_other_files_or_in_use_is_refused_in_one_line(card_p
     assert sorted(p.name for p in theirs.iterdir()) == ["notes.txt"]
     assert main([*args, "--out", str(tmp_path)]) == 2  # the folder holding the tracks file: the input would be at risk
     assert "holds the input" in capsys.readouterr().err
+    fit_folder = tmp_path / "a_fit"
+    fit_folder.mkdir()
+    (fit_folder / "summary.json").write_text("{}")
+    assert main([*args, "--out", str(fit_folder)]) == 2  # another command's output is not continued as a series
+    assert "not a series" in capsys.readouterr().err and sorted(p.name for p in fit_folder.iterdir()) == ["summary.json"]
     busy = tmp_path / "busy"
     holder = subprocess.Popen([sys.executable, "-c", "import sys, time\nfrom vida_bayes._outputs import output_lock\n"
                                f"with output_lock({str(busy)!r}):\n    print('held', flush=True); time.sleep(60)"],

@@ -81,8 +81,8 @@ def _check_out(out: Path, cfg: dict) -> None:
         raise VidaInputError(f"--out {out} exists and is not a folder")
     path = out / "run.json"
     if not path.is_file():
-        if (out / "windows").exists() or (out / "records.jsonl.gz").exists():
-            raise VidaInputError(f"--out {out} holds windows but no run.json; use another folder")
+        if out.is_dir() and any(out.iterdir()):  # another command's output (check_output_folder let it through)
+            raise VidaInputError(f"--out {out} holds another vida output, not a series (no run.json); use another folder")
         return
     try:
         old = json.loads(path.read_text(encoding="utf-8"))
