@@ -1,7 +1,8 @@
-"""Shared fixtures: simulated records and a quick variant of the generic card."""
+"""Shared fixtures: simulated records, a quick variant of the generic card, a terminal's signals."""
 from __future__ import annotations
 
 import dataclasses
+import signal
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,24 @@ from vida_bayes.cards import load_card
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT.parent / "shared" / "data"
+
+
+def _as_from_a_terminal() -> None:
+    """SIGINT and SIGTERM as a shell's foreground command has them: default, not blocked.
+
+    A child inherits an ignored SIGINT (Python then installs no handler, as ``nohup`` wants) and a
+    blocked signal mask from whatever ran the tests (seen under pytest-xdist: the child ignored
+    Ctrl-C); a test of a user's Ctrl-C and ``kill`` starts its command as a terminal would.
+    """
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+
+
+@pytest.fixture(scope="session")
+def terminal_signals():
+    """A ``preexec_fn`` for :class:`subprocess.Popen`: the child's signals as from a terminal."""
+    return _as_from_a_terminal
 
 
 @pytest.fixture(scope="session")

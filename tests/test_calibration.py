@@ -347,7 +347,7 @@ def test_cli_mixing_refused(capsys, card_path, sbc_ok, tmp_path):
 
 
 @pytest.mark.parametrize("signame, jobs", [("SIGINT", 2), ("SIGTERM", 2), ("SIGTERM", 1)])
-def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_path, signame, jobs):
+def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_path, signame, jobs, terminal_signals):
     """Ctrl-C (SIGINT) and `kill` (SIGTERM) both stop at once, keep what finished and write the report;
     in a serial run the signal lands inside a fit, and emcee's dump of the walkers stays out of it."""
     import signal
@@ -359,14 +359,8 @@ def test_ctrl_c_stops_the_pool_and_keeps_finished_simulations(card_path, tmp_pat
     cmd = [sys.executable, "-X", "faulthandler", "-c", "from vida_bayes.cli import main; raise SystemExit(main())", "calibrate",
            "--model", str(card_path), "--sims", "40", "--jobs", str(jobs), "--seed", str(SEED),
            "--duration", str(DURATION), "--fps", str(FPS), "--no-progress", "--out", str(out)]
-    def interactive_signals():
-        # as a program started from a terminal: SIGINT handled, not blocked. A test worker can pass on
-        # an ignored or blocked SIGINT (seen: the run then ignored the signal and finished, exit 0)
-        signal.signal(signal.SIGINT, signal.SIG_DFL)
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
-
     started = time.time()
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=interactive_signals)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=terminal_signals)
     try:
         deadline = time.time() + 120
         while time.time() < deadline and len(read_records(out)) < 2:

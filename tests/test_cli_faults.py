@@ -343,8 +343,7 @@ real = io._swap_in
 def slow(stage, out):
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
     print("staged", flush=True)
-    for _ in range(1200):  # short sleeps: a signal another thread caught is handled at the next one
-        time.sleep(0.05)
+    time.sleep(60)
     real(stage, out)
 io._swap_in = slow
 from vida_bayes.cli import main
@@ -363,11 +362,12 @@ def _wait_for_staged(proc):
 
 
 @pytest.mark.parametrize("signum, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)], ids=["SIGTERM", "SIGINT"])
-def test_signal_during_the_write_keeps_the_old_folder_and_cleans_up(signum, status, env, tmp_path):
+def test_signal_during_the_write_keeps_the_old_folder_and_cleans_up(signum, status, env, tmp_path, terminal_signals):
     out = tmp_path / "sim"
     shutil.copytree(env["d"] / "sim", out)
     before = _snapshot(out)
-    proc = _start(["simulate", "--duration", "30", "--fps", "15", "--seed", "9", "--out", str(out)])
+    proc = _start(["simulate", "--duration", "30", "--fps", "15", "--seed", "9", "--out", str(out)],
+                  preexec_fn=terminal_signals)
     _wait_for_staged(proc)
     assert _leftovers(out), "the staging folder and the lock should exist while writing"
     proc.send_signal(signum)
