@@ -16,7 +16,7 @@ from ._records import read_records
 from ._sim import parameter_names
 from ._stats import LEVELS, acceptance_interval, summarise
 
-#: Uniformity p below this is flagged in the report (the issue's criterion).
+#: Uniformity p below this is flagged in the report (the pass criterion of docs/calibration.md).
 P_FLAG = 0.01
 
 

@@ -307,7 +307,7 @@ class WavePhenomenon(Phenomenon):
         names = ["log_hull_along", "log_draft"]
         self.spectrum_priors = []
         if self.spectrum not in ("free", "jonswap"):
-            # the sea kinds for real seas (issue 28): phenomena/seas.py parses and evaluates them
+            # the sea kinds for real seas: phenomena/seas.py parses and evaluates them
             self.sea, self.spectrum_priors = sea_model_from_table(self.spectrum, self.table)
             names += list(self.sea.names)
         elif self.spectrum == "jonswap":

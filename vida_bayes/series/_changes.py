@@ -62,7 +62,7 @@ sharing a window only makes the bound conservative.  Counting every test is
 what keeps the guarantee about the *series* (one alarm anywhere is what a user
 acts on); counting per quantity would allow ``alpha`` per quantity.  The
 price is small: the threshold grows like ``sqrt(2 ln m)`` standard deviations
-(3.0 for ``m = 20``), and the steps the issue asks for are many times that.
+(3.0 for ``m = 20``), and a step of the mean wind from 4 to 7 m/s is many times that.
 The guarantee holds as far as the posteriors are calibrated; the benchmark
 (``benchmarks/bench_series.py``, part ``false_alarm``) measures the rate on
 constant-wind records.  Derivation and the measured rates: ``docs/series.md``.
