@@ -1,13 +1,16 @@
 """The batch executor: the same outcomes serially, on local processes and on Dask; failures; resuming."""
 from __future__ import annotations
 
+import gzip
+import json
 import os
 
 import numpy as np
 import pytest
 
 from vida_bayes._errors import VidaInputError
-from vida_bayes.batch import Failure, Task, append_record, check_executor_args, compact, read_records, run_tasks
+from vida_bayes.batch import (Failure, Task, append_record, check_executor_args, compact, read_records, record_outcomes,
+                              run_tasks, start_run_folder)
 
 
 def seeded_work(index: int, seed: int, fail_on: int = -1) -> dict:
@@ -136,3 +139,50 @@ def test_local_workers_run_one_thread_each_and_live_across_tasks():
         assert all(o["blas"] and set(o["blas"]) == {1} for o in out)  # NumPy's BLAS pool was sized with the variables set
     assert len({o["pid"] for o in out}) <= 2  # six tasks, two processes: the workers are kept, not started per task
     assert {v: os.environ.get(v) for v in THREAD_VARS} == before  # this process's own environment is untouched
+
+
+class _Outcomes:
+    """``run_tasks``' stand-in: five finished tasks, and whether the batch was closed."""
+
+    def __init__(self, fail_at=None):
+        self._items = iter([(Task(i, [7, i], ()), Failure("boom") if i == fail_at else {"value": i}) for i in range(5)])
+        self.closed = False
+
+    def __iter__(self):
+        return self
+
+    def __next__(self):
+        return next(self._items)
+
+    def close(self):
+        self.closed = True
+
+
+def _record(task, outcome):
+    if isinstance(outcome, Failure):
+        return {"index": task.index, "status": "failed", "error": outcome.error}
+    return {"index": task.index, "status": "ok", **outcome}
+
+
+def test_recorded_outcomes_are_kept_when_the_batch_is_stopped(tmp_path):
+    start_run_folder(tmp_path / "run", {"format_version": 1})
+    out = tmp_path / "run"
+    results = _Outcomes(fail_at=1)
+    seen = []
+    n_new, interrupted = record_outcomes(results, out, _record, on_record=seen.append,
+                                         should_stop=lambda: len(seen) == 3)
+    assert (n_new, interrupted) == (3, True) and results.closed
+    assert [(r["index"], r["status"]) for r in read_records(out)] == [(0, "ok"), (1, "failed"), (2, "ok")]
+    assert seen == read_records(out)
+    with gzip.open(out / "records.jsonl.gz", "rb") as fh:  # compacted: one member, still every record
+        assert len(fh.read().splitlines()) == 3
+
+
+def test_recorded_outcomes_run_to_the_end_and_a_rerun_keeps_run_json(tmp_path):
+    out = tmp_path / "run"
+    start_run_folder(out, {"a": 1})
+    start_run_folder(out, {"a": 2})  # a rerun continues the folder: its run.json is the first one
+    assert json.loads((out / "run.json").read_text()) == {"a": 1}
+    results = _Outcomes()
+    assert record_outcomes(results, out, _record) == (5, False) and results.closed
+    assert [r["value"] for r in read_records(out)] == [0, 1, 2, 3, 4]

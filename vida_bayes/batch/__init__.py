@@ -3,10 +3,12 @@
 * :func:`run_tasks`, :class:`Task`, :class:`Failure` — run a batch, yield outcomes as tasks finish.
 * :func:`connect_dask`, :func:`default_jobs`, :func:`check_executor_args`, :func:`describe` — choose the executor.
 * :func:`append_record`, :func:`read_records`, :func:`compact` — the append-only ``records.jsonl.gz``
-  that makes a batch resumable.
+  that makes a batch resumable; :func:`start_run_folder` and :func:`record_outcomes` — a run folder
+  and the loop that records a batch's outcomes as they finish.
 """
 from .executor import Failure, Task, check_executor_args, connect_dask, default_jobs, describe, run_tasks
-from .records import RECORDS_FILE, append_record, compact, read_records, records_path, write_records
+from .records import (RECORDS_FILE, append_record, compact, read_records, record_outcomes, records_path,
+                      start_run_folder, write_records)
 
 __all__ = [
     "Failure",
@@ -19,7 +21,9 @@ __all__ = [
     "default_jobs",
     "describe",
     "read_records",
+    "record_outcomes",
     "records_path",
     "run_tasks",
+    "start_run_folder",
     "write_records",
 ]

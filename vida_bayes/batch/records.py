@@ -25,7 +25,7 @@ import os
 import zlib
 from pathlib import Path
 
-from .._io import atomic_path, json_ready
+from .._io import atomic_path, json_ready, write_json_atomic
 
 #: The records file of a run folder.
 RECORDS_FILE = "records.jsonl.gz"
@@ -120,3 +120,53 @@ def compact(out) -> None:
         write_records(out, read_records(out))
 
 
+
+
+def start_run_folder(out, cfg: dict) -> None:
+    """Create the run folder ``out`` and its ``run.json`` (``cfg``), kept as it is when a rerun continues it."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if not (out / "run.json").is_file():
+        write_json_atomic(out / "run.json", cfg)
+
+
+def record_outcomes(results, out, to_record, *, on_record=None, should_stop=None) -> tuple[int, bool]:
+    """Append a record to ``out``'s records file for every task of ``results`` as it finishes.
+
+    Parameters
+    ----------
+    results : iterator of (Task, outcome)
+        :func:`~vida_bayes.batch.run_tasks`' outcomes (a result or a :class:`~vida_bayes.batch.Failure`).
+    out : path
+        The run folder.
+    to_record : callable ``(task, outcome) -> dict``
+        The record of one finished task (with its ``"index"``).
+    on_record : callable ``(record) -> None``, optional
+        Called after each record is on disk (a progress bar, say).
+    should_stop : callable ``() -> bool``, optional
+        Asked after each record; true stops the batch as Ctrl-C does.
+
+    Returns
+    -------
+    (int, bool)
+        The number of new records, and whether the batch was stopped (Ctrl-C or ``should_stop``)
+        before every task finished.  Either way the finished tasks' records are kept, the
+        executor is stopped (``results.close()``) and the records file is compacted to one member.
+    """
+    n_new, interrupted = 0, False
+    try:
+        for task, outcome in results:
+            rec = to_record(task, outcome)
+            append_record(out, rec)
+            n_new += 1
+            if on_record is not None:
+                on_record(rec)
+            if should_stop is not None and should_stop():
+                raise KeyboardInterrupt
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if hasattr(results, "close"):
+            results.close()
+        compact(out)  # one gzip member again: several times smaller than one per record
+    return n_new, interrupted

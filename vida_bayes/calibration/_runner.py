@@ -19,16 +19,15 @@ from __future__ import annotations
 
 import hashlib
 import json
-import sys
 import time
 from pathlib import Path
 
 from .._errors import VidaInputError
-from .._io import write_json_atomic
-from ..batch import Failure, Task, check_executor_args, connect_dask, default_jobs, describe, run_tasks
+from ..batch import (Failure, Task, check_executor_args, connect_dask, default_jobs, describe, record_outcomes,
+                     run_tasks, start_run_folder)
 from ..cards import Card, load_card
 from ..fit.run import check_record
-from ._records import append_record, compact, has_legacy_records, import_json_records, read_records, records_path
+from ._records import has_legacy_records, import_json_records, read_records, records_path
 from ._report import write_report
 from ._sim import N_RANK_DRAWS, run_simulation
 
@@ -158,9 +157,7 @@ def run_calibration(
         client = connect_dask(dask)
         own_client = True
 
-    out.mkdir(parents=True, exist_ok=True)
-    if not (out / "run.json").is_file():
-        write_json_atomic(out / "run.json", cfg)
+    start_run_folder(out, cfg)
     if has_legacy_records(out):
         import_json_records(out)
     done = {r["index"] for r in read_records(out, n_sims)}
@@ -175,32 +172,26 @@ def run_calibration(
         from .._progress import progress_bar
 
         bar = progress_bar(total=n_sims, initial=len(done), desc="vida calibrate", unit="sim", leave=True)
-    n_new = n_fail = 0
+    n_fail = 0
+
+    def on_record(rec):
+        nonlocal n_fail
+        n_fail += rec["status"] != "ok"
+        if bar is not None:
+            bar.update(1)
+            if n_fail:
+                bar.set_postfix(failed=n_fail)
+
     t0 = time.perf_counter()
-    interrupted = False
     try:
-        for task, rec in it:
-            if isinstance(rec, Failure):
-                rec = _crashed(task, rec)
-            append_record(out, rec)
-            n_new += 1
-            n_fail += rec["status"] != "ok"
-            if bar is not None:
-                bar.update(1)
-                if n_fail:
-                    bar.set_postfix(failed=n_fail)
-            if should_stop is not None and should_stop():
-                raise KeyboardInterrupt
-    except KeyboardInterrupt:
-        interrupted = True
+        n_new, interrupted = record_outcomes(
+            it, out, lambda task, rec: _crashed(task, rec) if isinstance(rec, Failure) else rec,
+            on_record=on_record, should_stop=should_stop)
     finally:
         if bar is not None:
             bar.close()
-        if hasattr(it, "close"):
-            it.close()
         if own_client:
             client.close()
-        compact(out)  # one gzip member again: several times smaller than one per record
     wall = time.perf_counter() - t0
     summary = {}
     if report:

@@ -20,7 +20,8 @@ from pathlib import Path
 
 from .._errors import VidaInputError
 from .._io import sha256_file, write_json_atomic, write_text_atomic
-from ..batch import Failure, Task, append_record, check_executor_args, compact, connect_dask, default_jobs, describe, read_records, run_tasks
+from ..batch import (Failure, Task, check_executor_args, connect_dask, default_jobs, describe, read_records, record_outcomes,
+                     run_tasks, start_run_folder)
 from ..cards import Card, load_card
 from ..fit.api import fit_tracks
 from ..tracks_io import read_signal
@@ -95,27 +96,25 @@ def fit_batch(tracks, out, *, card="generic_oscillator", seed: int = 0, fit_opti
     own_client = dask is not None
     if own_client:
         client = connect_dask(dask)
-    out.mkdir(parents=True, exist_ok=True)
-    if not (out / "run.json").is_file():
-        write_json_atomic(out / "run.json", cfg)
+    start_run_folder(out, cfg)
     done = {r["index"] for r in read_records(out)}
     tasks = [Task(i, int(seed), (str(f), str(out / f.stem), card, int(seed), fit_options)) for i, f in enumerate(files) if i not in done]
     jobs = min(jobs or default_jobs(), max(1, len(tasks)))
-    t0, n_new = time.perf_counter(), 0
+    t0 = time.perf_counter()
     it = run_tasks(fit_one, tasks, jobs=jobs, client=client, key_prefix=f"vida-fit-{cfg['card_sha256'][:8]}-{seed}")
+
+    def to_record(task, outcome):
+        f = files[task.index]
+        rec = {"index": task.index, "file": str(f), "folder": f.stem, "seed": task.seed}
+        return {**rec, **({"status": "failed", "error": outcome.error} if isinstance(outcome, Failure) else {"status": "ok", **outcome})}
+
     try:
-        for task, outcome in it:
-            f = files[task.index]
-            rec = {"index": task.index, "file": str(f), "folder": f.stem, "seed": task.seed}
-            rec.update({"status": "failed", "error": outcome.error} if isinstance(outcome, Failure) else {"status": "ok", **outcome})
-            append_record(out, rec)
-            n_new += 1
+        n_new, interrupted = record_outcomes(it, out, to_record)
     finally:
-        if hasattr(it, "close"):
-            it.close()
         if own_client:
             client.close()
-        compact(out)
+    if interrupted:
+        raise KeyboardInterrupt
     records = read_records(out)
     names = list(dict.fromkeys(q for r in records if r["status"] == "ok" for q in r["parameters"]))
     head = ["file", "folder", "status"] + [f"{q}_{s}" for q in names for s in ("q05", "q50", "q95")]

@@ -30,9 +30,10 @@ from pathlib import Path
 import numpy as np
 
 from .._errors import VidaInputError
-from .._io import sha256_file, write_json_atomic, write_text_atomic
+from .._io import sha256_file, write_text_atomic
 from .._outputs import check_output_folder, output_lock
-from ..batch import Failure, Task, append_record, check_executor_args, compact, connect_dask, default_jobs, describe, read_records, run_tasks
+from ..batch import (Failure, Task, check_executor_args, connect_dask, default_jobs, describe, read_records, record_outcomes,
+                     run_tasks, start_run_folder)
 from ..cards import Card, load_card
 from ..fit.api import fit_tracks
 from ..fit.run import check_record
@@ -156,9 +157,7 @@ def _run_locked(tracks, out, card, window, step, max_invalid, seed, fit_options,
     own_client = dask is not None
     if own_client:
         client = connect_dask(dask)
-    out.mkdir(parents=True, exist_ok=True)
-    if not (out / "run.json").is_file():
-        write_json_atomic(out / "run.json", cfg)
+    start_run_folder(out, cfg)
     skipped = [w for w in plan if w.invalid_fraction > max_invalid]
     fitted = [w for w in plan if w.invalid_fraction <= max_invalid]
     done = {r["index"] for r in read_records(out)}
@@ -184,32 +183,23 @@ def _run_locked(tracks, out, card, window, step, max_invalid, seed, fit_options,
         from tqdm.auto import tqdm
 
         bar = tqdm(total=len(fitted), initial=len(fitted) - len(tasks), desc="vida series", unit="window", file=sys.stderr)
-    n_new, interrupted, t0 = 0, False, time.perf_counter()
+    def to_record(task, outcome):
+        w = by_index[task.index]
+        rec = {"index": w.index, "seed": task.seed, "fit_seed": window_seed(seed, w.index),
+               "start_s": w.start_s, "end_s": w.end_s, "n_rows": w.n_rows, "n_invalid": w.n_invalid}
+        if isinstance(outcome, Failure):
+            return {**rec, "status": "failed", "error": outcome.error}
+        return {**rec, "status": "ok", **outcome}
+
+    t0 = time.perf_counter()
     try:
-        for task, outcome in it:
-            w = by_index[task.index]
-            rec = {"index": w.index, "seed": task.seed, "fit_seed": window_seed(seed, w.index),
-                   "start_s": w.start_s, "end_s": w.end_s, "n_rows": w.n_rows, "n_invalid": w.n_invalid}
-            if isinstance(outcome, Failure):
-                rec.update(status="failed", error=outcome.error)
-            else:
-                rec.update(status="ok", **outcome)
-            append_record(out, rec)
-            n_new += 1
-            if bar is not None:
-                bar.update(1)
-            if should_stop is not None and should_stop():
-                raise KeyboardInterrupt
-    except KeyboardInterrupt:
-        interrupted = True
+        n_new, interrupted = record_outcomes(it, out, to_record, on_record=(lambda rec: bar.update(1)) if bar is not None else None,
+                                             should_stop=should_stop)
     finally:
         if bar is not None:
             bar.close()
-        if hasattr(it, "close"):
-            it.close()
         if own_client:
             client.close()
-        compact(out)
     if interrupted:
         raise KeyboardInterrupt
     records = [r for r in read_records(out) if r["index"] in {w.index for w in fitted}]
