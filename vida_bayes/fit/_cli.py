@@ -79,12 +79,7 @@ def run(args) -> int:
     args.tracks = args.tracks[0]
     check_tracks_path(args.tracks)
     check_output_folder(args.out, inputs=[args.tracks, args.model])
-    f0_range = _pair(args.f0_range, "--f0-range") if args.f0_range else None
-    if f0_range is not None and not 0 < f0_range[0] < f0_range[1]:
-        raise VidaInputError(f"--f0-range: need 0 < LOW < HIGH (Hz), got {args.f0_range!r}")
-    reference = _pair(args.reference_wind, "--reference-wind") if args.reference_wind else None
-    if args.rest is not None:
-        _numbers(args.rest, "--rest", counts=(1, 2), what="X or X,SD")
+    f0_range, reference = _checked_options(args)
     with output_lock(args.out):  # a second 'vida fit' on this --out is refused now, not after its fit
         from ..card_set import load_card_with, parse_assignments
         from .api import fit_tracks
@@ -114,18 +109,24 @@ def run(args) -> int:
     return 0
 
 
-def _run_batch(args) -> int:
-    """Several tracks files (or a folder of them): one fit folder each under ``--out``, and an index."""
-    from .._outputs import output_lock
-
-    if args.force_draws < 0:
-        raise VidaInputError("--force-draws must be >= 0")
+def _checked_options(args):
+    """``(f0_range, reference_wind)`` of the options one fit and a batch share, checked (one-line errors)."""
     f0_range = _pair(args.f0_range, "--f0-range") if args.f0_range else None
     if f0_range is not None and not 0 < f0_range[0] < f0_range[1]:
         raise VidaInputError(f"--f0-range: need 0 < LOW < HIGH (Hz), got {args.f0_range!r}")
     reference = _pair(args.reference_wind, "--reference-wind") if args.reference_wind else None
     if args.rest is not None:
         _numbers(args.rest, "--rest", counts=(1, 2), what="X or X,SD")
+    return f0_range, reference
+
+
+def _run_batch(args) -> int:
+    """Several tracks files (or a folder of them): one fit folder each under ``--out``, and an index."""
+    from .._outputs import output_lock
+
+    if args.force_draws < 0:
+        raise VidaInputError("--force-draws must be >= 0")
+    f0_range, reference = _checked_options(args)
     with output_lock(args.out):  # one batch per --out at a time
         from ..card_set import load_card_with, parse_assignments
         from ..fit_batch import fit_batch
