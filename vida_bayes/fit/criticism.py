@@ -51,9 +51,7 @@ those of replicated periodograms, one per posterior draw ``theta_s``:
 
 Posterior predictive p-values are conservative (not uniform, more often near
 0.5), so the false-alarm rate at ``alpha`` is at most about ``alpha`` on
-records the model does describe.  With the four statistics it fired on none
-of 77 of the cards' own calibration simulations (a false-alarm rate below
-about 4 % at 95 % confidence).  The rate measured on the cards' own
+records the model does describe.  The rate measured on the cards' own
 calibration simulations (generic oscillator, cantilever tree, sailboat pitch),
 the power on records with a second mode and the real-sea cases are in
 ``reports/real_seas.md`` (``benchmarks/real_seas.py``); ``docs/seas.md``

@@ -25,11 +25,9 @@ FFT of the spectra evaluated on a fine frequency grid of period ``L T`` with
 ``L >= 8 N`` and long enough that the oscillator's covariance, which decays as
 ``exp(-γ t / 2)``, has fallen by ``exp(-PERIOD_EFOLDS)`` over ``L - N``
 samples: the circulant covariance on ``L`` then equals the true Toeplitz one on
-the record's ``N`` samples up to that periodisation error (measured: doubling
-``L`` and the e-folds changes the conditional mean by 1e-7 .. 2e-6 of its
-norm for γ from 0.01 to 0.5 1/s on 60 s records; on a 200-sample record it
-is within 1e-4 of a dense conditional built by quadrature, the largest
-error at the first sample, from the long-range covariance of a red force).
+the record's ``N`` samples up to that periodisation error (doubling ``L``
+and the e-folds leaves the conditional mean unchanged to a few parts per
+million; ``tests/test_force.py`` compares it with a dense conditional).
 Then::
 
     E[z | y]  = C_zy C_yy⁻¹ y                        (conjugate gradients, solve_covariance)

@@ -117,7 +117,7 @@ class FitResult:
 
 #: ``likelihood = "auto"`` uses the debiased Whittle likelihood when the record holds fewer than
 #: this many amplitude decay times ``2 / gamma`` at the tapered fit's mode (the half-power width
-#: is then under ~5 DFT bins); measured on calibration runs of ``generic_oscillator``.
+#: is then under ~5 DFT bins), the point below which the calibration of ``generic_oscillator`` needs it.
 AUTO_DEBIAS_DECAYS = 15.0
 
 

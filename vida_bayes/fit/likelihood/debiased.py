@@ -33,8 +33,8 @@ class DebiasedWhittle(WhittleLikelihood):
 
         E|Z(nu)|² = E_0(nu) - (2/N³) Re[W*(nu) sum_t w_t r_t e^{-2 pi i nu t/N}] + |W(nu)|² (sum_t r_t) / N⁴.
 
-    (Measured on simulated boats, whose low-frequency power is only leakage:
-    without the mean terms the lowest eight bins averaged 1.3–4.7× the model.)  This
+    (On a boat's record, whose low-frequency power is only leakage, the lowest
+    bins are several times the model without the mean terms.)  This
     takes leakage into account, which the plain approximation cannot when the
     spectrum falls by many decades (a wave spectrum's cut-off below its
     peak, a hull's zero): there the leaked power is far above the model's.

@@ -8,7 +8,7 @@ coefficients are independent complex Gaussians with
     E|Y(nu)|² = lambda_nu = ( S_x(omega_nu) + G_n ) / (2 N T),   G_n = 2 T sigma_noise²
     log L = - sum_nu [ log lambda_nu + |Y(nu)|² / lambda_nu ]
 
-Two refinements, both measured against the time-domain simulator
+Two refinements, both checked against the time-domain simulator
 (``tests/test_likelihood.py``):
 
 * **Taper.** The DFT is taken of the data multiplied by a 10 % split-cosine

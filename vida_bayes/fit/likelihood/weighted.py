@@ -61,9 +61,8 @@ def bin_correlation_weights(corr) -> np.ndarray:
     The Whittle likelihood treats the bins as independent.  Where a steep
     spectrum's leaked power dominates (below a wave spectrum's cut-off, at a
     hull's zero) the tapered DFT at many adjacent bins is the same leaked
-    peak, and their periodogram values move together (measured on a simulated
-    boat: mean correlation 0.66 between the bins below 0.05 Hz, 0.002 between
-    those at 1-2 Hz): counted as independent they overstate what the record
+    peak, and their periodogram values move together (strongly below a boat's
+    wave cut-off, hardly at all far above its resonance): counted as independent they overstate what the record
     says about the peak's shape.  Weighting each term by the inverse of its
     row sum counts a block of ``m`` fully correlated bins once (each weight
     ``1/m``) and leaves independent bins at 1 — the effective-sample-size
