@@ -186,3 +186,22 @@ def test_recorded_outcomes_run_to_the_end_and_a_rerun_keeps_run_json(tmp_path):
     results = _Outcomes()
     assert record_outcomes(results, out, _record) == (5, False) and results.closed
     assert [r["value"] for r in read_records(out)] == [0, 1, 2, 3, 4]
+
+
+def test_vida_fit_over_files_refuses_another_commands_output(tmp_path, capsys):
+    """A fit folder (or any vida output without a batch's run.json) is not continued as a batch."""
+    import json
+
+    from vida_bayes.cli import main
+
+    (tmp_path / "records").mkdir()
+    for name in ("a.csv", "b.csv"):
+        (tmp_path / "records" / name).write_text("t,x0\n" + "".join(f"{k / 10},{k % 7}\n" for k in range(300)))
+    fit_folder = tmp_path / "fit"
+    fit_folder.mkdir()
+    (fit_folder / "summary.json").write_text(json.dumps({"format_version": 1}))
+    before = sorted(p.name for p in fit_folder.iterdir())
+    code = main(["fit", str(tmp_path / "records"), "--no-progress", "--out", str(fit_folder)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "not a batch of fits" in err[0], err
+    assert sorted(p.name for p in fit_folder.iterdir()) == before

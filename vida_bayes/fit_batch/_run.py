@@ -91,8 +91,8 @@ def fit_batch(tracks, out, *, card="generic_oscillator", seed: int = 0, fit_opti
         old = json.loads((out / "run.json").read_text(encoding="utf-8"))
         if {k: old.get(k) for k in cfg} != cfg:
             raise VidaInputError(f"--out {out} holds another batch (other files, card, seed or options); use another folder")
-    elif (out / "records.jsonl.gz").exists():
-        raise VidaInputError(f"--out {out} holds fits but no run.json; use another folder")
+    elif out.is_dir() and any(out.iterdir()):  # another command's output, or fits without their run.json
+        raise VidaInputError(f"--out {out} holds another vida output, not a batch of fits (no run.json); use another folder")
     own_client = dask is not None
     if own_client:
         client = connect_dask(dask)
