@@ -201,7 +201,8 @@ def _iter_pool(func, tasks, jobs: int):
         try:
             try:
                 futures = {ex.submit(_call, func, t): t for t in pending}
-            except BrokenProcessPool:  # a worker died before any task was handed out
+            except (BrokenProcessPool, OSError):  # a worker died before any task was handed out; OSError:
+                # the pool found it dead while replacing it (its call queue's pipe already closed)
                 failed_starts += 1
                 if failed_starts >= 3:
                     raise RuntimeError("the local process pool broke three times before it could start a task")
