@@ -205,3 +205,42 @@ def test_vida_fit_over_files_refuses_another_commands_output(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "not a batch of fits" in err[0], err
     assert sorted(p.name for p in fit_folder.iterdir()) == before
+
+
+_FAULTS_SCRIPT = """
+import resource, sys
+import numpy as np
+from vida_bayes.batch._heap import task_heap
+
+def faults_per_array(n=200):
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(n):
+        a = np.ones(1 << 17)  # 1 MiB: above glibc's fixed 128 KiB mmap threshold
+        del a
+    return (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / n
+
+outside = faults_per_array()
+with task_heap():
+    faults_per_array(5)  # the first arrays grow the heap
+    inside = faults_per_array()
+after = faults_per_array()
+print(outside, inside, after)
+"""
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/maps"), reason="glibc heap thresholds: Linux only")
+def test_a_task_runs_with_glibc_heap_thresholds_raised_where_dask_fixed_them_small():
+    """Dask's nanny sets MALLOC_TRIM_THRESHOLD_: each 1 MiB array is then mapped afresh (its pages
+    fault in, 256 of them) -- inside a task the heap keeps them, and the worker's setting is back after."""
+    import subprocess
+    import sys
+
+    env = dict(os.environ, MALLOC_TRIM_THRESHOLD_="65536")
+    out = subprocess.run([sys.executable, "-c", _FAULTS_SCRIPT], env=env, capture_output=True, text=True, check=True)
+    outside, inside, after = map(float, out.stdout.split())
+    assert outside > 200 and after > 200, (outside, after)  # the small fixed thresholds: every array faults in
+    assert inside < 5, inside
+    env.pop("MALLOC_TRIM_THRESHOLD_")
+    out = subprocess.run([sys.executable, "-c", _FAULTS_SCRIPT], env=env, capture_output=True, text=True, check=True)
+    outside, inside, after = map(float, out.stdout.split())
+    assert inside < 5 and after < 5, (inside, after)  # glibc's sliding threshold, left alone where nothing fixed it

@@ -19,7 +19,9 @@ on a rerun: that is what makes a batch resumable.
   breaks the whole pool; the pool is restarted and the unfinished tasks submitted
   again, so only a task caught in :data:`MAX_POOL_BREAKS` breaks fails.
 * a ``dask.distributed.Client`` (:func:`connect_dask`): ``client.map`` over the tasks,
-  one Dask key per task.  Tasks that write files need a file system the workers share.
+  one Dask key per task.  Tasks that write files need a file system the workers share.  Dask's
+  nanny fixes glibc's heap thresholds small (``MALLOC_TRIM_THRESHOLD_``), which doubles a fit's
+  CPU; each task runs with them raised (:mod:`._heap`) and the worker's put back afterwards.
 """
 from __future__ import annotations
 
@@ -33,6 +35,7 @@ from dataclasses import dataclass
 from typing import Any, Callable, Iterator
 
 from .._errors import VidaInputError
+from ._heap import task_heap
 
 #: Seconds to wait for a Dask scheduler before giving up.
 DASK_CONNECT_TIMEOUT_S = 5.0
@@ -134,7 +137,8 @@ def run_tasks(func: Callable, tasks, jobs: int | None = None, client=None, key_p
 
 def _call(func, task):
     try:
-        return func(*task.args)
+        with task_heap():
+            return func(*task.args)
     except Exception as exc:
         return Failure.from_exception(exc)
 
