@@ -244,3 +244,28 @@ def test_a_task_runs_with_glibc_heap_thresholds_raised_where_dask_fixed_them_sma
     out = subprocess.run([sys.executable, "-c", _FAULTS_SCRIPT], env=env, capture_output=True, text=True, check=True)
     outside, inside, after = map(float, out.stdout.split())
     assert inside < 5 and after < 5, (inside, after)  # glibc's sliding threshold, left alone where nothing fixed it
+
+
+def test_a_run_folder_is_continued_only_by_the_same_run(tmp_path):
+    from vida_bayes.batch import check_run_folder
+
+    cfg = {"card": "tree", "card_sha256": "a" * 64, "seed": 1, "note": "not part of the identity"}
+    out = tmp_path / "run"
+    check_run_folder(out, cfg, ("card_sha256", "seed"), "series")  # absent: a new run
+    start_run_folder(out, cfg)
+    check_run_folder(out, dict(cfg, note="other"), ("card_sha256", "seed"), "series")  # the same run
+    with pytest.raises(VidaInputError, match=r"different series \(seed 1 there vs 2 now\)"):
+        check_run_folder(out, dict(cfg, seed=2), ("card_sha256", "seed"), "series")
+    with pytest.raises(VidaInputError, match=r"card 'tree' \(other content\) there vs 'boat' now"):
+        check_run_folder(out, dict(cfg, card="boat", card_sha256="b" * 64), ("card_sha256", "seed"), "series")
+    (out / "run.json").write_text("{not json")
+    with pytest.raises(VidaInputError, match="cannot read run.json"):
+        check_run_folder(out, cfg, ("seed",), "series")
+    other = tmp_path / "fit"
+    other.mkdir()
+    (other / "summary.json").write_text("{}")
+    with pytest.raises(VidaInputError, match=r"holds another vida output, not a series \(no run.json\)"):
+        check_run_folder(other, cfg, ("seed",), "series")
+    (tmp_path / "file").write_text("")
+    with pytest.raises(VidaInputError, match="exists and is not a folder"):
+        check_run_folder(tmp_path / "file", cfg, ("seed",), "series")

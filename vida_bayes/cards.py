@@ -7,7 +7,9 @@ See ``models/generic_oscillator.toml`` for the documented keys.
 """
 from __future__ import annotations
 
+import hashlib
 import importlib
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -134,6 +136,10 @@ class Card:
     sandwich_conditional_on: tuple = ()
     #: ``--set`` overrides applied over the card file, dotted key -> value (:mod:`vida_bayes.card_set`)
     overrides: dict = field(default_factory=dict)
+
+    def checksum(self) -> str:
+        """SHA-256 of the card's parsed content (a reformatted but equal card has the same)."""
+        return hashlib.sha256(json.dumps(self.raw, sort_keys=True, default=str).encode()).hexdigest()
 
     def lowest_frequency_hz(self) -> float:
         """Lowest natural frequency the prior allows (Hz)."""

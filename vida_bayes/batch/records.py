@@ -25,6 +25,7 @@ import os
 import zlib
 from pathlib import Path
 
+from .._errors import VidaInputError
 from .._io import atomic_path, json_ready, write_json_atomic
 
 #: The records file of a run folder.
@@ -120,6 +121,48 @@ def compact(out) -> None:
         write_records(out, read_records(out))
 
 
+
+
+def check_run_folder(out, cfg: dict, identity, what: str) -> None:
+    """Refuse an ``--out`` that a rerun of this batch cannot continue (one-line :class:`VidaInputError`).
+
+    Parameters
+    ----------
+    out : path
+        The run folder asked for.
+    cfg : dict
+        This run's ``run.json`` (as :func:`start_run_folder` would write it).
+    identity : sequence of str
+        The keys of ``run.json`` that must match for a rerun to continue the folder.
+    what : str
+        The batch in words, for the message (``"calibration run"``, ``"series"``, ``"batch of fits"``).
+
+    A file, a folder holding something without a ``run.json`` (another command's output), an
+    unreadable ``run.json`` and one that differs on an identity key are refused; a missing or
+    empty folder, and this run's own, pass.
+    """
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise VidaInputError(f"--out {out} exists and is not a folder")
+    path = out / "run.json"
+    if not path.is_file():
+        if out.is_dir() and any(out.iterdir()):
+            raise VidaInputError(f"--out {out} holds another vida output, not a {what} (no run.json); use another folder")
+        return
+    try:
+        old = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise VidaInputError(f"--out {out}: cannot read run.json ({exc}); use another folder") from None
+    diffs = [k for k in identity if old.get(k) != cfg.get(k)]
+    if diffs:
+        shown = [f"card '{old.get('card')}' (other content) there vs '{cfg.get('card')}' now" if k == "card_sha256"
+                 else f"{k} {_short(old.get(k))} there vs {_short(cfg.get(k))} now" for k in diffs]
+        raise VidaInputError(f"--out {out} holds a different {what} ({'; '.join(shown)}); use another folder or the same settings")
+
+
+def _short(value, width: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= width else text[: width - 3] + "..."
 
 
 def start_run_folder(out, cfg: dict) -> None:

@@ -17,28 +17,20 @@ the executor every batch shares.
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import time
 from pathlib import Path
 
 from .._errors import VidaInputError
-from ..batch import (Failure, Task, check_executor_args, connect_dask, default_jobs, describe, record_outcomes,
+from ..batch import (Failure, Task, check_executor_args, check_run_folder, connect_dask, default_jobs, describe, record_outcomes,
                      run_tasks, start_run_folder)
 from ..cards import Card, load_card
 from ..fit.run import check_record
-from ._records import has_legacy_records, import_json_records, read_records, records_path
+from ._records import has_legacy_records, import_json_records, read_records
 from ._report import write_report
 from ._sim import N_RANK_DRAWS, run_simulation
 
 #: Format of ``run.json`` and of each record (the JSON object; how the records are stored is :mod:`._records`).
 FORMAT_VERSION = 1
-
-
-def card_checksum(card: Card) -> str:
-    """SHA-256 of the card's parsed content (so a reformatted but equal card still matches)."""
-    text = json.dumps(card.raw, sort_keys=True, default=str)
-    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def run_config(card: Card, seed: int, duration: float, fps: float) -> dict:
@@ -47,7 +39,7 @@ def run_config(card: Card, seed: int, duration: float, fps: float) -> dict:
         "format_version": FORMAT_VERSION,
         "card": card.name,
         "card_path": str(card.path) if card.path else None,
-        "card_sha256": card_checksum(card),
+        "card_sha256": card.checksum(),
         "seed": int(seed),
         "duration": float(duration),
         "fps": float(fps),
@@ -58,27 +50,6 @@ def run_config(card: Card, seed: int, duration: float, fps: float) -> dict:
 #: Keys of ``run.json`` that must match for a rerun to continue a run.  A run made with the test
 #: hook of earlier versions (``miscalibrate_noise_variance`` in its run.json) is not continued.
 _IDENTITY = ("format_version", "card_sha256", "seed", "duration", "fps", "n_rank_draws", "miscalibrate_noise_variance")
-
-
-def check_run_dir(out: Path, cfg: dict) -> None:
-    """Refuse an ``--out`` that holds another run (other card, seed, duration or fps)."""
-    path = out / "run.json"
-    if out.exists() and not out.is_dir():
-        raise VidaInputError(f"--out {out} exists and is not a folder")
-    if not path.is_file():
-        if records_path(out).is_file() or has_legacy_records(out):
-            raise VidaInputError(f"--out {out} holds simulation records but no run.json; use another folder")
-        return
-    try:
-        old = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise VidaInputError(f"--out {out}: cannot read run.json ({exc}); use another folder") from None
-    diffs = [k for k in _IDENTITY if old.get(k) != cfg.get(k)]
-    if diffs:
-        shown = ", ".join(f"{k} {old.get(k)!r} there vs {cfg.get(k)!r} now" for k in diffs if k != "card_sha256")
-        if "card_sha256" in diffs:
-            shown = (f"card '{old.get('card')}' (other content) there vs '{cfg['card']}' now" + (", " + shown if shown else ""))
-        raise VidaInputError(f"--out {out} holds a different calibration run ({shown}); use another folder or the same settings")
 
 
 def _crashed(task: Task, failure: Failure) -> dict:
@@ -151,7 +122,7 @@ def run_calibration(
     check_executor_args(jobs, dask, client)
     out = Path(out)
     cfg = run_config(card, seed, duration, fps)
-    check_run_dir(out, cfg)
+    check_run_folder(out, cfg, _IDENTITY, "calibration run")
     own_client = False
     if dask is not None:
         client = connect_dask(dask)

@@ -6,7 +6,6 @@ and the sampler are imported.
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 
 from .. import _args as A

@@ -13,15 +13,13 @@ each folder is the single fit's, whatever the executor; a file with a record is 
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import time
 from pathlib import Path
 
 from .._errors import VidaInputError
 from .._io import sha256_file, write_json_atomic, write_text_atomic
-from ..batch import (Failure, Task, check_executor_args, connect_dask, default_jobs, describe, read_records, record_outcomes,
-                     run_tasks, start_run_folder)
+from ..batch import (Failure, Task, check_executor_args, check_run_folder, connect_dask, default_jobs, describe, read_records,
+                     record_outcomes, run_tasks, start_run_folder)
 from ..cards import Card, load_card
 from ..fit.api import fit_tracks
 from ..tracks_io import read_signal
@@ -83,16 +81,9 @@ def fit_batch(tracks, out, *, card="generic_oscillator", seed: int = 0, fit_opti
         read_signal(f, column=fit_options.get("signal"), fps=fit_options.get("fps"))
     out = Path(out)
     cfg = {"format_version": FORMAT_VERSION, "files": [[f.name, sha256_file(f)] for f in files], "card": card.name,
-           "card_sha256": hashlib.sha256(json.dumps(card.raw, sort_keys=True, default=str).encode()).hexdigest(),
+           "card_sha256": card.checksum(),
            "seed": int(seed), "fit_options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in sorted(fit_options.items())}}
-    if out.exists() and not out.is_dir():
-        raise VidaInputError(f"--out {out} exists and is not a folder")
-    if (out / "run.json").is_file():
-        old = json.loads((out / "run.json").read_text(encoding="utf-8"))
-        if {k: old.get(k) for k in cfg} != cfg:
-            raise VidaInputError(f"--out {out} holds another batch (other files, card, seed or options); use another folder")
-    elif out.is_dir() and any(out.iterdir()):  # another command's output, or fits without their run.json
-        raise VidaInputError(f"--out {out} holds another vida output, not a batch of fits (no run.json); use another folder")
+    check_run_folder(out, cfg, tuple(cfg), "batch of fits")
     own_client = dask is not None
     if own_client:
         client = connect_dask(dask)

@@ -1,8 +1,6 @@
 """The common shape of a phenomenon (one small class per phenomenon)."""
 from __future__ import annotations
 
-import numpy as np
-
 from .._errors import VidaInputError
 from ..fit.phenomenon import PhenomenonHooks
 from ..priors import Prior, parse_prior

@@ -22,7 +22,6 @@ is read and checked before ``DIR`` is created, so bad input leaves nothing behin
 """
 from __future__ import annotations
 
-import json
 import sys
 import time
 from pathlib import Path
@@ -32,8 +31,8 @@ import numpy as np
 from .._errors import VidaInputError
 from .._io import sha256_file, write_text_atomic
 from .._outputs import check_output_folder, output_lock
-from ..batch import (Failure, Task, check_executor_args, connect_dask, default_jobs, describe, read_records, record_outcomes,
-                     run_tasks, start_run_folder)
+from ..batch import (Failure, Task, check_executor_args, check_run_folder, connect_dask, default_jobs, describe, read_records,
+                     record_outcomes, run_tasks, start_run_folder)
 from ..cards import Card, load_card
 from ..fit.api import fit_tracks
 from ..fit.run import check_record
@@ -49,12 +48,6 @@ _IDENTITY = ("format_version", "tracks_sha256", "card_sha256", "window_s", "step
 def window_seed(seed: int, index: int) -> int:
     """The ``vida fit --seed`` of window ``index`` in a series seeded ``seed``."""
     return int(np.random.SeedSequence([int(seed), int(index)]).generate_state(1)[0] % (2**31 - 1))
-
-
-def _card_sha(card: Card) -> str:
-    import hashlib
-
-    return hashlib.sha256(json.dumps(card.raw, sort_keys=True, default=str).encode()).hexdigest()
 
 
 def fit_window(tracks_csv: str, out: str, card, seed: int, fit_options: dict, report: bool = False) -> dict:
@@ -75,23 +68,6 @@ def fit_window(tracks_csv: str, out: str, card, seed: int, fit_options: dict, re
     ess = [s["ess_bulk"] for s in sampled if s.get("ess_bulk") is not None and np.isfinite(s["ess_bulk"])]
     return {"parameters": params, "warnings": summary["warnings"],
             "r_hat_max": max(rhat) if rhat else None, "ess_bulk_min": min(ess) if ess else None}
-
-
-def _check_out(out: Path, cfg: dict) -> None:
-    if out.exists() and not out.is_dir():
-        raise VidaInputError(f"--out {out} exists and is not a folder")
-    path = out / "run.json"
-    if not path.is_file():
-        if out.is_dir() and any(out.iterdir()):  # another command's output (check_output_folder let it through)
-            raise VidaInputError(f"--out {out} holds another vida output, not a series (no run.json); use another folder")
-        return
-    try:
-        old = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise VidaInputError(f"--out {out}: cannot read run.json ({exc}); use another folder") from None
-    diffs = [k for k in _IDENTITY if old.get(k) != cfg.get(k)]
-    if diffs:
-        raise VidaInputError(f"--out {out} holds another series (different {', '.join(diffs)}); use another folder or the same settings")
 
 
 def run_series(tracks, out, *, card="generic_oscillator", window: float, step: float | None = None,
@@ -150,10 +126,10 @@ def _run_locked(tracks, out, card, window, step, max_invalid, seed, fit_options,
     plan = plan_windows(sig.t_all, sig.ok_all, window, step)
     check_record(card, plan[0].n_rows, sig.dt)
     cfg = {"format_version": FORMAT_VERSION, "tracks": str(tracks), "tracks_sha256": sha256_file(tracks),
-           "card": card.name, "card_sha256": _card_sha(card), "window_s": float(window),
+           "card": card.name, "card_sha256": card.checksum(), "window_s": float(window),
            "step_s": float(step if step is not None else window), "max_invalid": float(max_invalid),
            "seed": int(seed), "fit_options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in sorted(fit_options.items())}}
-    _check_out(out, cfg)
+    check_run_folder(out, cfg, _IDENTITY, "series")
     own_client = dask is not None
     if own_client:
         client = connect_dask(dask)
