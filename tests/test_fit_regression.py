@@ -7,7 +7,11 @@ three checks, each as strict as a change of machine allows:
 * **The log posterior** of the card's model, at fixed points (prior draws and the recorded mode), and
   of the refined likelihood the card asks for (the debiased kernel, the correlation weights) built at
   the recorded mode: to a relative 1e-10.  This is arithmetic only, so another CPU or BLAS moves it
-  by rounding, 1e-15; any change of a formula, a constant or a bin moves it by far more.
+  by rounding, 1e-15 at most points; any change of a formula, a constant or a bin moves it by far
+  more.  At a few prior draws far from the posterior the correlation-weighted log posterior is
+  ill-conditioned (scaling the point by 1 + 1e-15 moves it by 1e-8 to 1e-7 of itself; another CPU
+  moved it by up to 3e-6), so each point's tolerance is also at least :data:`ROUNDING_FACTOR` times
+  what a :data:`ROUNDING_PROBE` perturbation of the point does to it, measured in the test.
 * **The deterministic parts of the fit**: the paper's estimate (to 1e-9) and the structure of the
   run (likelihood kind, moves, steps, optimiser starts), exactly; the mode's log posterior and the
   correlation weights computed there to :data:`MODE_RTOL` and :data:`WEIGHTS_RTOL`.  The optimiser
@@ -55,6 +59,10 @@ CASES = {
 }
 #: the log posterior at fixed points: arithmetic only
 LOG_PROB_RTOL = 1e-10
+#: relative perturbation of the fixed points that shows how much rounding moves a log posterior there
+ROUNDING_PROBE = 1e-13
+#: where rounding moves it more than LOG_PROB_RTOL, this many times the probe's change is allowed
+ROUNDING_FACTOR = 10.0
 #: the paper's estimate: deterministic arithmetic
 DETERMINISTIC_RTOL = 1e-9
 #: the mode's log posterior, where the optimiser stopped
@@ -65,8 +73,9 @@ WEIGHTS_RTOL = 1e-4
 POSTERIOR_TOL_SD = 0.5
 #: 90 % interval widths: at most this factor from the recorded ones, either way
 WIDTH_FACTOR = 2.0
-#: the run's structure, compared exactly
-STRUCTURE_KEYS = ("likelihood", "n_steps", "thin", "n_optimizer_starts", "moves")
+#: the run's structure, compared exactly (not the thinning: it follows the chain's autocorrelation time,
+#: a Monte Carlo estimate that moves with the chain's path)
+STRUCTURE_KEYS = ("likelihood", "n_steps", "n_optimizer_starts", "moves")
 N_PRIOR_POINTS = 6
 
 
@@ -79,21 +88,33 @@ def case(name: str):
     return card, rec, fit_seed
 
 
-def log_posteriors(name: str, map_theta) -> dict:
-    """The log posterior of the case's model at fixed points, and of its refined likelihoods at the mode."""
+def log_posterior_functions(name: str, map_theta) -> tuple[np.ndarray, dict]:
+    """``(points, {label: log posterior})``: the case's model and its refined likelihoods built at the mode."""
     card, rec, _ = case(name)
     dt = 1.0 / CASES[name][1]
     fitted_card, _ = fit_prior_to_record(card, len(rec.y), dt)
     model = build_model(rec.y, dt, fitted_card, calibration_rest(card))
     points = np.vstack([model.sample_prior(np.random.default_rng(2024), N_PRIOR_POINTS), np.asarray(map_theta)])
-    out = {"points": points.tolist(), "model": model(points).tolist()}
-    kinds = {"debiased": make_likelihood(card.likelihood, model.record, narrow=True)}
+    functions = {"model": model, "debiased": model.with_likelihood(make_likelihood(card.likelihood, model.record, narrow=True))}
     if card.bin_weights == "correlation":
         corr = correlation_at(debiased_kind(model.likelihood), np.asarray(map_theta), model.log_gain)
-        kinds["correlation_weighted"] = make_likelihood(card.likelihood, model.record, corr=corr)
-    for label, likelihood in kinds.items():
-        out[label] = model.with_likelihood(likelihood)(points).tolist()
-    return out
+        functions["correlation_weighted"] = model.with_likelihood(make_likelihood(card.likelihood, model.record, corr=corr))
+    return points, functions
+
+
+def log_posteriors(name: str, map_theta) -> dict:
+    """The log posterior of the case's model at fixed points, and of its refined likelihoods at the mode."""
+    points, functions = log_posterior_functions(name, map_theta)
+    return {"points": points.tolist(), **{label: f(points).tolist() for label, f in functions.items()}}
+
+
+def rounding_spread(log_posterior, points) -> np.ndarray:
+    """How far rounding moves ``log_posterior`` at each point: its largest change when the points are
+    scaled by ``1 + ROUNDING_PROBE * u`` (u standard normal, three draws, fixed seed)."""
+    rng = np.random.default_rng(7)
+    at = log_posterior(points)
+    moved = [log_posterior(points * (1 + ROUNDING_PROBE * rng.standard_normal(points.shape))) for _ in range(3)]
+    return np.max(np.abs(np.array(moved) - at), axis=0)
 
 
 def fit_numbers(name: str, out: Path) -> dict:
@@ -183,14 +204,22 @@ def fits(tmp_path_factory):
 @pytest.mark.parametrize("name", list(CASES))
 def test_the_log_posterior_at_fixed_points_is_the_recorded_one(name, recorded):
     want = recorded[name]["log_posterior"]
-    assert_close(log_posteriors(name, recorded[name]["fit"]["map_theta"]), want, LOG_PROB_RTOL, name)
+    points, functions = log_posterior_functions(name, recorded[name]["fit"]["map_theta"])
+    assert_close(points.tolist(), want["points"], LOG_PROB_RTOL, f"{name}.points")
+    assert set(functions) == set(want) - {"points"}, name
+    for label, log_posterior in functions.items():
+        got, expected = log_posterior(points), np.asarray(want[label])
+        tolerance = np.maximum(LOG_PROB_RTOL * np.abs(expected), ROUNDING_FACTOR * rounding_spread(log_posterior, points))
+        for i in range(len(points)):
+            assert abs(got[i] - expected[i]) <= tolerance[i], (
+                f"{name}.{label}[{i}]: {got[i]!r} against {expected[i]!r} (tolerance {tolerance[i]:.3g})")
 
 
 @pytest.mark.parametrize("name", list(CASES))
 def test_the_fit_is_the_recorded_one(name, recorded, fits):
     want, got = recorded[name]["fit"], fits(name)
     assert_close(got["paper"], want["paper"], DETERMINISTIC_RTOL, f"{name}.paper")
-    assert_close(got["structure"], want["structure"], 0.0, f"{name}.structure")
+    assert_close(got["structure"], {k: want["structure"][k] for k in STRUCTURE_KEYS}, 0.0, f"{name}.structure")
     assert got["map_log_prob"] == pytest.approx(want["map_log_prob"], rel=MODE_RTOL, abs=0.0)
     assert_close(got["bin_weights"], want["bin_weights"], WEIGHTS_RTOL, f"{name}.bin_weights")
     shifts, widths = posterior_differences(got, want)
