@@ -8,9 +8,9 @@ only concatenates them in pipeline order, so the figures are never copied by han
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-ORDER = ["track", "fit_likelihood", "fit_boat", "fit_fit", "fit_medians", "fit_scaling", "speed", "fit_accuracy", "phenomena_wind", "phenomena_wind_prior",
+ORDER = ["track", "track_long", "fit_likelihood", "fit_boat", "fit_fit", "fit_medians", "fit_scaling", "speed", "fit_accuracy", "phenomena_wind", "phenomena_wind_prior",
          "phenomena_waves", "phenomena_waves_prior", "phenomena_cdip", "report", "synth",
-         "calibration", "calibration_runs", "demo"]
+         "calibration", "calibration_runs", "series", "demo"]
 TITLES = {
     "fit_likelihood": "Fit: likelihood cost against celerite2",
     "fit_boat": "Fit: the boat cards' likelihood against the wave gain's plain formulas",
@@ -24,6 +24,8 @@ TITLES = {
     "phenomena_waves_prior": "Phenomena: waves from simulated boats, hull and sea state from their priors",
     "phenomena_cdip": "Phenomena: real waves (CDIP 067) through a simulated ship",
     "synth": "Synthesis",
+    "track_long": "Tracking: an hour-long video",
+    "series": "Series: long records, change checks and the executors",
 }
 HEADER = """# Benchmarks
 
