@@ -24,8 +24,6 @@ TITLES = {
     "phenomena_waves_prior": "Phenomena: waves from simulated boats, hull and sea state from their priors",
     "phenomena_cdip": "Phenomena: real waves (CDIP 067) through a simulated ship",
     "synth": "Synthesis",
-    "track_long": "Tracking: an hour-long video",
-    "series": "Series: long records, change checks and the executors",
 }
 HEADER = """# Benchmarks
 
