@@ -10,9 +10,10 @@ Parts (``--parts``, all by default), each on simulated records from the shipped 
   check's probability and whether its 90 % ratio interval covers 0.95.
 * ``false_alarm`` — ``--seeds`` constant-wind records (6 m/s): the share with any change listed
   (the family-wise false-alarm rate at the documented threshold).
-* ``throughput`` — the ``wind`` record's windows on 1 and 2 local workers and on a Dask
-  ``LocalCluster`` of 2 worker processes (started before the clock): wall times, the speed-up,
-  and whether the three ``series.csv`` are identical.
+* ``throughput`` — the ``wind`` record's windows on 1 and 2 local workers and on Dask
+  ``LocalCluster`` s (started before the clock): 2 worker processes with Dask's defaults, then
+  1 and 2 with the profiler off as ``docs/batches.md`` advises; wall times, the speed-ups, and
+  whether the five ``series.csv`` are identical.
 * ``interrupt`` — a ``vida series`` process killed (SIGKILL) after its first finished window,
   the same command rerun: whether ``series.csv`` equals the uninterrupted run's.
 
@@ -221,26 +222,33 @@ def _binomial_interval(k: int, n: int) -> tuple[float, float]:
 
 
 def part_throughput(tmp, a, tracks):
+    import dask
     from dask.distributed import Client, LocalCluster
 
     clocks = {}
     for jobs in (1, 2):
         with Clock() as clocks[f"{jobs} local worker(s)"]:
             _series(tracks, tmp / f"tp-{jobs}", a.window, jobs=jobs)
-    with Clock() as whole:  # the Dask workers' CPU is known once they have exited: counted with the cluster's start-up
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-            with Client(cluster, set_as_default=False) as client:
-                with Clock() as clocks["Dask LocalCluster, 2 workers"]:
-                    _series(tracks, tmp / "tp-dask", a.window, client=client)
-    clocks["Dask LocalCluster, 2 workers"].cpu = whole.cpu
-    csvs = [(tmp / d / "series.csv").read_text() for d in ("tp-1", "tp-2", "tp-dask")]
-    one, two, dask = (clocks[k] for k in ("1 local worker(s)", "2 local worker(s)", "Dask LocalCluster, 2 workers"))
+    # Dask's defaults, then workers set up as docs/batches.md advises for fits (the profiler off)
+    for workers, profile in ((2, True), (1, False), (2, False)):
+        key = f"Dask LocalCluster, {workers} worker(s), profiler {'on (default)' if profile else 'off'}"
+        with dask.config.set({"distributed.worker.profile.enabled": profile}):
+            with Clock() as whole:  # the Dask workers' CPU is known once they have exited: counted with the cluster's start-up
+                with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+                    with Client(cluster, set_as_default=False) as client:
+                        with Clock() as clocks[key]:
+                            _series(tracks, tmp / f"tp-dask-{workers}-{profile}", a.window, client=client)
+        clocks[key].cpu = whole.cpu
+    csvs = {(d / "series.csv").read_text() for d in tmp.glob("tp-*")}
+    one, two, dask_default, dask1, dask2 = clocks.values()
     lines = ["| executor | wall (s) | CPU (s) | cores busy (CPU / wall) | load before → after |", "|---|---|---|---|---|",
              *(f"| {k} | {c.wall:.1f} | {c.cpu:.1f} | {c.cpu / c.wall:.2f} | {c.load0:.1f} → {c.load1:.1f} |" for k, c in clocks.items()),
-             "", f"Speed-up 1 → 2 local workers: {one.wall / two.wall:.2f}× (criterion ≥ 1.8×); "
-             f"1 → Dask 2 workers: {one.wall / dask.wall:.2f}×. CPU of 2 local workers over 1: {two.cpu / one.cpu:.2f} "
-             f"(the workers' start-up and the extra process); the Dask CPU includes the cluster's start-up. "
-             f"series.csv identical across the three: {len(set(csvs)) == 1}."]
+             "", f"Speed-up 1 → 2 workers (criterion ≥ 1.8×): local {one.wall / two.wall:.2f}×, Dask (profiler off) "
+             f"{dask1.wall / dask2.wall:.2f}×. 2 Dask workers against 1 local worker: {one.wall / dask2.wall:.2f}× with "
+             f"the profiler off, {one.wall / dask_default.wall:.2f}× with Dask's defaults (the scheduler, the nannies and "
+             f"the workers' event loops share the two cores with the fits). CPU of 2 local workers over 1: "
+             f"{two.cpu / one.cpu:.2f} (the workers' start-up and the extra process); the Dask CPU includes the cluster's "
+             f"start-up. series.csv identical across the {len(clocks)} runs: {len(csvs) == 1}."]
     return "\n".join(lines)
 
 

@@ -24,7 +24,7 @@ from vida_bayes._errors import VidaInputError
 from vida_bayes.cards import load_card
 from vida_bayes.synthesis._card import load_scene_card
 from vida_bayes.synthesis.scenes import SCENES
-from vida_bayes.tracks_io import read_signal
+from vida_bayes.tracks_io import read_signal, read_table
 
 ROOT = Path(__file__).resolve().parents[1]
 CARD_TEXT = (ROOT / "models" / "generic_oscillator.toml").read_text()
@@ -125,6 +125,22 @@ def test_tracks_reader_duplicated_and_missing_columns(header, n_rows, column):
     text = _tracks_text(n_rows, header, lambda i, j: f"{i / 10:.1f}" if header[j] == "t" else
                         ("1" if header[j].startswith("ok") else f"{math.sin(i + j):.4f}"))
     _one_line_error_or_success(read_signal, _write(text, "columns.csv"), column=column)
+
+
+cell_texts = st.one_of(numbers.map(_csv_number), st.sampled_from(["", " ", " 1.5", "2 ", "1_000", "+3", ".5", "-inf", "NaN"]))
+
+
+@FUZZ
+@given(st.lists(st.lists(cell_texts, min_size=3, max_size=3), min_size=1, max_size=30))
+def test_tracks_table_parses_every_cell_as_float_does(rows):
+    """The columnar parse gives what ``float`` gives cell by cell (blank cells NaN), or the reader's error."""
+    text = "t,x0,ok0\n" + "\n".join(",".join(r) for r in rows) + "\n"
+    table = _one_line_error_or_success(read_table, _write(text, "cells.csv"))
+    if table is None:
+        return
+    for j, h in enumerate(["t", "x0", "ok0"]):
+        expect = [float(r[j].strip()) if r[j].strip() else math.nan for r in rows]
+        assert [str(v) for v in table[h]] == [str(v) for v in expect]
 
 
 # -- model card ------------------------------------------------------------------------------------

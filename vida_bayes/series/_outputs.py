@@ -31,13 +31,20 @@ PLOTTED_QUANTITIES = ("f0", "zeta", "sigma_noise", "wind_mean_speed", "wind_turb
 RHAT_MAX, ESS_MIN = 1.01, 400.0
 
 
+def _posterior(fit_dir: Path):
+    """The ``posterior`` group of a fit folder's ``posterior.nc``, loaded (the other groups are not read)."""
+    import xarray as xr
+
+    with xr.open_dataset(fit_dir / "posterior.nc", group="posterior", engine="h5netcdf") as post:
+        return post.load()
+
+
 def window_draws(fit_dir, names, n: int = N_SERIES_DRAWS) -> dict:
     """``{name: n draws}`` from a fit folder: the posterior's chains, else the phenomenon's draws."""
-    import arviz as az
     import xarray as xr
 
     fit_dir = Path(fit_dir)
-    post = az.from_netcdf(str(fit_dir / "posterior.nc")).posterior
+    post = _posterior(fit_dir)
     phen = None
     if (fit_dir / "phenomenon.nc").is_file():
         phen = xr.open_dataset(fit_dir / "phenomenon.nc", engine="h5netcdf").load()
@@ -63,11 +70,10 @@ def change_draws(fit_dir, seed: int, n: int = N_SERIES_DRAWS) -> dict:
     means turned into process-mean draws with the window's batch-means spread (``seed``
     makes those reproducible).
     """
-    import arviz as az
     import xarray as xr
 
     fit_dir = Path(fit_dir)
-    post = az.from_netcdf(str(fit_dir / "posterior.nc")).posterior
+    post = _posterior(fit_dir)
 
     def pick(flat):
         return flat[np.round(np.linspace(0, flat.size - 1, n)).astype(int)]
