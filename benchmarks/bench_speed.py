@@ -1,13 +1,14 @@
 """Speed at the size of real footage (issue 25): where a fit's CPU time goes, the short fit, long records.
 
-    python benchmarks/bench_speed.py            # all three parts (about 5 CPU-minutes)
+    python benchmarks/bench_speed.py            # all three parts (about 25 minutes)
     python benchmarks/bench_speed.py boat       # the sailboat_pitch fit at the calibration's size, by parts
     python benchmarks/bench_speed.py short      # `vida fit` on the 60 s red-force record, imports included
-    python benchmarks/bench_speed.py long       # generic card, N = 1,800 and 18,000, --force-draws 50: CPU, peak RSS
+    python benchmarks/bench_speed.py long       # generic and tree cards, N = 1,800, 18,000, 108,000, --force-draws 50
 
 Every fit runs in its own process.  Times are CPU seconds of that process (user + system,
-``resource.getrusage``), not wall time: the benchmark machine is shared, and CPU time is what a
-free 2-core machine would spend (the fit is single-threaded).  The parts come from a second, profiled
+``resource.getrusage``): on a shared machine CPU time is what a free 2-core machine would spend
+(the fit is single-threaded); the short and long parts also give the wall time, the issue's
+measure, which is only meaningful on an idle machine (the report records the load).  The parts come from a second, profiled
 run (cProfile): each part's share of the profiled fit times the plain run's CPU time (on a shared
 machine the profile's clock is wall time, whose shares follow CPU time while the process's slice of
 the cores is steady).  Writes reports/bench_speed.md (merged into reports/benchmarks.md by collect.py).
@@ -45,7 +46,7 @@ PARTS = [
 ]
 
 
-def _child(tracks: str, card: str, force_draws: int, profile: bool) -> None:
+def _child(tracks: str, card: str, force_draws: int, profile: bool, rest: str | None = None) -> None:
     """One fit in this process; prints a JSON line with CPU times, the parts and peak RSS."""
     t0 = time.process_time()
     from vida_bayes.fit.api import fit_tracks
@@ -60,7 +61,7 @@ def _child(tracks: str, card: str, force_draws: int, profile: bool) -> None:
         pr = cProfile.Profile()  # its default clock: a CPU-time clock is a Python call per event, far slower
         pr.enable()
     t1 = time.process_time()
-    _, summary = fit_tracks(tracks, Path(out) / "fit", card=card, seed=0, force_draws=force_draws)
+    _, summary = fit_tracks(tracks, Path(out) / "fit", card=card, seed=0, force_draws=force_draws, rest=rest)
     t_fit = time.process_time() - t1
     if profile:
         pr.disable()
@@ -75,13 +76,16 @@ def _child(tracks: str, card: str, force_draws: int, profile: bool) -> None:
     ru = resource.getrusage(resource.RUSAGE_SELF)
     print(json.dumps({"import_cpu": t_import, "fit_cpu": t_fit, "process_cpu": ru.ru_utime + ru.ru_stime,
                       "peak_rss_mb": ru.ru_maxrss / 1024, "parts": parts, "n_steps": summary["sampler"]["n_steps"],
-                      "max_rhat": max(rhat) if rhat else None, "min_ess_bulk": min(ess) if ess else None}))
+                      "max_rhat": max(rhat) if rhat else None, "min_ess_bulk": min(ess) if ess else None,
+                      "intervals": {k: [v.get("q05"), v.get("q95")] for k, v in params.items() if isinstance(v, dict)}}))
 
 
-def _fit(tracks, card, force_draws=200, profile=False) -> dict:
-    cmd = [PY, __file__, "--child", str(tracks), card, str(force_draws), "1" if profile else "0"]
+def _fit(tracks, card, force_draws=200, profile=False, rest=None) -> dict:
+    """One fit in a fresh process: its JSON line, and ``wall`` from process start to its exit (s)."""
+    cmd = [PY, __file__, "--child", str(tracks), card, str(force_draws), "1" if profile else "0"] + ([rest] if rest else [])
+    t0 = time.perf_counter()
     res = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=True)
-    return json.loads(res.stdout.strip().splitlines()[-1])
+    return json.loads(res.stdout.strip().splitlines()[-1]) | {"wall": time.perf_counter() - t0}
 
 
 def _simulate(card, duration, fps, out) -> Path:
@@ -136,30 +140,55 @@ def short(tmp: Path) -> str:
     )
 
 
+#: Cards of the long-record part: (card, --rest as its [simulate] section says, quantities whose coverage is shown)
+LONG_CARDS = [("generic_oscillator", None, ("f0", "zeta")),
+              ("cantilever_tree", "100", ("f0", "zeta", "wind_mean_speed"))]
+#: Record lengths at 30 fps (s): N = 1,800, 18,000 and 108,000
+LONG_DURATIONS = (60, 600, 3600)
+
+
+def _covered(fit: dict, truth: dict, names) -> str:
+    out = []
+    for q in names:
+        lo, hi = fit["intervals"].get(q, [None, None])
+        out.append(f"{q} {'yes' if lo is not None and lo <= truth[q] <= hi else 'no'}")
+    return ", ".join(out)
+
+
 def long(tmp: Path) -> str:
     rows = []
-    for duration in (60, 600):
-        tracks = _simulate("generic_oscillator", duration, 30, tmp / f"g{duration}")
-        r = _fit(tracks, "generic_oscillator", force_draws=50, profile=True)
-        plain = _fit(tracks, "generic_oscillator", force_draws=50)
-        p = {k: v * plain["fit_cpu"] for k, v in r["parts"].items()}
-        rows.append(f"| {duration * 30:,} | {plain['process_cpu']:.1f} | {plain['peak_rss_mb']:.0f} | "
-                    f"{p['mode search (find_mode)']:.1f} | {p['warm-up (emcee)']:.1f} | {p['sampling (emcee)']:.1f} | "
-                    f"{p['force draws']:.1f} | {p['fit folder (all writing, draws included)'] - p['force draws']:.1f} | "
-                    f"{r['n_steps']} |")
+    for card, rest, names in LONG_CARDS:
+        for duration in LONG_DURATIONS:
+            tracks = _simulate(card, duration, 30, tmp / f"{card}-{duration}")
+            truth = json.loads((tracks.parent / "truth.json").read_text())["parameters"]
+            plain = _fit(tracks, card, force_draws=50, rest=rest)
+            r = _fit(tracks, card, force_draws=50, profile=True, rest=rest)
+            p = {k: v * plain["fit_cpu"] for k, v in r["parts"].items()}
+            draws = p["force draws"] + p["phenomenon draws"]
+            rows.append(f"| {card} | {duration * 30:,} | **{plain['wall']:.1f}** | {plain['process_cpu']:.1f} | "
+                        f"{plain['peak_rss_mb']:.0f} | {p['  of the fit: log posterior evaluations']:.1f} | "
+                        f"{p['mode search (find_mode)']:.1f} | {p['warm-up (emcee)']:.1f} | {p['sampling (emcee)']:.1f} | "
+                        f"{draws:.1f} | {p['fit folder (all writing, draws included)'] - draws:.1f} | {plain['n_steps']} | "
+                        f"{plain['max_rhat']:.3f} | {plain['min_ess_bulk']:.0f} | {_covered(plain, truth, names)} |")
     return (
-        "### Long records (generic_oscillator, 30 fps, `--force-draws 50`)\n\n"
-        "Process CPU (imports included) and peak resident memory of a plain run; parts (CPU s): shares of a "
-        "profiled run times the plain run's fit CPU.\n\n"
-        "| N | process CPU s | peak RSS MB | mode | warm-up | sampling | force draws | other writing | steps |\n"
-        "|---|---|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n"
+        "### Long records (30 fps, `--force-draws 50`, one simulated record of each card and length)\n\n"
+        "Wall time from process start to its exit after `summary.json` (imports included), process CPU and peak "
+        "resident memory of a plain run; the parts (CPU s) are shares of a second, profiled run times the plain "
+        "run's fit CPU (the log-posterior evaluations are inside the mode search, warm-up and sampling; the writing "
+        "is the fit folder without the draws).  Targets: N = 18,000 in ≤ 30 s and ≤ 2 GB for these cards, "
+        "N = 108,000 in ≤ 5 min for the generic card.  The boat cards are not in this table: their bin "
+        "correlation is a dense N × N matrix (about 13 GB at N = 18,000).  \"covered\": the 90 % interval holds "
+        "the simulation's truth.\n\n"
+        "| card | N | wall s | process CPU s | peak RSS MB | log posterior | mode | warm-up | sampling | "
+        "force + phenomenon draws | other writing | steps | max r_hat | min bulk ESS | covered |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n"
     )
 
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "--child":
-        _child(argv[1], argv[2], int(argv[3]), argv[4] == "1")
+        _child(argv[1], argv[2], int(argv[3]), argv[4] == "1", argv[5] if len(argv) > 5 else None)
         return 0
     which = argv or ["boat", "short", "long"]
     report = ROOT / "reports" / "bench_speed.md"
