@@ -72,7 +72,7 @@ def _child(tracks: str, card: str, force_draws: int, profile: bool, rest: str | 
         parts = {k: v / total for k, v in parts.items()}  # shares of the profiled fit
     params = summary["parameters"]
     rhat = [v["r_hat"] for v in params.values() if isinstance(v, dict) and v.get("r_hat") is not None]
-    ess = [v["ess_bulk"] for v in params.values() if isinstance(v, dict) and v.get("ess_bulk") is not None]
+    ess = [v["ess_bulk"] for v in params.values() if isinstance(v, dict) and v.get("r_hat") is not None]  # sampled ones
     ru = resource.getrusage(resource.RUSAGE_SELF)
     print(json.dumps({"import_cpu": t_import, "fit_cpu": t_fit, "process_cpu": ru.ru_utime + ru.ru_stime,
                       "peak_rss_mb": ru.ru_maxrss / 1024, "parts": parts, "n_steps": summary["sampler"]["n_steps"],
@@ -132,7 +132,7 @@ def short(tmp: Path) -> str:
     params = {k: v for k, v in s["parameters"].items() if isinstance(v, dict) and v.get("r_hat") is not None}
     return (
         "### The short fit (`vida fit`, 60 s red-force record of bench_fit.py, N = 1,800)\n\n"
-        f"Process start to summary.json: **{cpu:.1f} CPU s** ({wall:.1f} s wall on the shared machine); "
+        f"Process start to summary.json: **{cpu:.1f} CPU s** ({wall:.1f} s wall); "
         f"of it the imports `vida fit` makes (`vida_bayes.fit.api` and its preloaded ArviZ, emcee, "
         f"matplotlib, xarray) {float(imp.stdout):.2f} CPU s.  Max r_hat "
         f"{max(v['r_hat'] for v in params.values()):.3f}, min bulk ESS {min(v['ess_bulk'] for v in params.values()):.0f}, "
