@@ -156,6 +156,19 @@ def test_criticise_fit_on_a_well_specified_record(quick_fit):
     assert C.criticise_fit(quick_fit, n_draws=200).p_value == crit.p_value
 
 
+def test_criticise_fit_does_not_depend_on_its_chunk_size(quick_fit, monkeypatch):
+    """The replicates are made a chunk of draws at a time with the random stream of one pass (the
+    expectations of different chunk sizes differ in the last bit: BLAS blocks them differently)."""
+    monkeypatch.setattr(C, "_CHUNK", 1000)
+    whole = C.criticise_fit(quick_fit, n_draws=60)
+    monkeypatch.setattr(C, "_CHUNK", 7)
+    chunked = C.criticise_fit(quick_fit, n_draws=60)
+    assert chunked.p_value == whole.p_value
+    for name, value in vars(whole).items():
+        if isinstance(value, np.ndarray):
+            np.testing.assert_allclose(getattr(chunked, name), value, rtol=1e-12, atol=0, err_msg=name)
+
+
 def test_criticise_fit_fires_when_the_record_has_a_second_mode(quick_fit, quick_card):
     from vida_bayes.fit.run import fit_signal
     from vida_bayes.simulate import red_psd, simulate_oscillator, white_psd

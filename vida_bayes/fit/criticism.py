@@ -472,17 +472,36 @@ def _band_discrepancies(obs, rep, freq, n_bands, min_bins) -> dict:
 _CHUNK = 100
 
 
-def _expected_and_autocovariance(model, theta):
-    """``(lambda (S, M), force part (S, M), autocovariance (S, N + 1), sigma_noise (S,))`` of the model at the draws.
+def _expected_and_replicates(model, theta, rng: np.random.Generator):
+    """``(lambda (S, M), force part (S, M), replicated periodograms (S, M))`` of the model at the draws.
 
-    ``lambda`` is the fit's own likelihood's; the autocovariance the exact one of the debiased kind on the
-    same record (the fit's own, or a new one: the fit's model is left as it was).
+    ``lambda`` is the fit's own likelihood's; each replicate is the tapered periodogram of a Gaussian
+    record with the exact autocovariance of the debiased kind on the same record (the fit's own, or a new
+    one: the fit's model is left as it was) plus white noise of the draw's ``sigma_noise``.
+
+    The replicates are made :data:`_CHUNK` draws at a time, so that a long record holds a few
+    hundred ``2N``-point records at once and not one per draw; the random stream is the one of a
+    single pass (the draws' white sequences first, then their noise), whatever the chunk size.
     """
-    parts = [model.expected_power(theta[i : i + _CHUNK]) for i in range(0, len(theta), _CHUNK)]
     exact = debiased_kind(model.likelihood)
-    cov = [exact.autocovariance_at(theta[i : i + _CHUNK], model.log_gain) for i in range(0, len(theta), _CHUNK)]
-    return (np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts]), np.concatenate(cov),
-            np.exp(theta[:, 2]))
+    n, s = model.n, len(theta)
+    m = 2 * n  # the circulant embedding of lags 0..N
+    # the noise comes after every draw's white sequence in the stream: skip over those to it
+    white = np.random.Generator(type(rng.bit_generator)())
+    white.bit_generator.state = rng.bit_generator.state
+    for i in range(0, s, _CHUNK):
+        rng.standard_normal((min(_CHUNK, s - i), m))
+    lam, force, reps = [], [], []
+    for i in range(0, s, _CHUNK):
+        chunk = theta[i : i + _CHUNK]
+        expected, force_part = model.expected_power(chunk)
+        eig = circulant_eigenvalues(exact.autocovariance_at(chunk, model.log_gain))
+        x = gaussian_records(eig, n, white)
+        x += np.exp(chunk[:, 2])[:, None] * rng.standard_normal(x.shape)
+        lam.append(expected)
+        force.append(force_part)
+        reps.append(tapered_periodograms(x))
+    return np.concatenate(lam), np.concatenate(force), np.concatenate(reps)
 
 
 def criticise_fit(result, n_draws: int = N_DRAWS, seed: int | None = None, alpha: float = MISFIT_ALPHA,
@@ -499,10 +518,7 @@ def criticise_fit(result, n_draws: int = N_DRAWS, seed: int | None = None, alpha
     pick = rng.choice(len(flat), size=n_draws, replace=len(flat) < n_draws)
     theta = flat[pick]
     with np.errstate(over="ignore", under="ignore", invalid="ignore", divide="ignore"):
-        lam, force, autocov, sigma = _expected_and_autocovariance(model, theta)
-        x = gaussian_records(circulant_eigenvalues(autocov), model.n, rng)
-    x += sigma[:, None] * rng.standard_normal(x.shape)
-    reps = tapered_periodograms(x)
+        lam, force, reps = _expected_and_replicates(model, theta, rng)
     with np.errstate(invalid="ignore", divide="ignore"):
         share = np.median(force / lam, axis=0)
     return posterior_predictive_check(model.power, lam, reps, model.spectrum.freq, alpha, band_bins=signal_bins(share),
