@@ -133,7 +133,7 @@ cell_texts = st.one_of(numbers.map(_csv_number), st.sampled_from(["", " ", " 1.5
 @FUZZ
 @given(st.lists(st.lists(cell_texts, min_size=3, max_size=3), min_size=1, max_size=30))
 def test_tracks_table_parses_every_cell_as_float_does(rows):
-    """The columnar parse gives what ``float`` gives cell by cell (blank cells NaN), or the reader's error."""
+    """Every cell is read as ``float`` reads it (blank cells NaN, whitespace ignored), or the reader's error."""
     text = "t,x0,ok0\n" + "\n".join(",".join(r) for r in rows) + "\n"
     table = _one_line_error_or_success(read_table, _write(text, "cells.csv"))
     if table is None:

@@ -100,13 +100,6 @@ def read_table(path: str | os.PathLike) -> dict:
         if h in seen:
             raise VidaInputError(f"'{path}': the header names column '{h}' twice; each column needs its own name")
         seen.add(h)
-    if all(len(row) == len(header) for row in rows):
-        try:  # NumPy parses a column of numbers as float() would, in C; a blank or bad cell falls through
-            cols = {h: np.asarray(col, dtype=float) for h, col in zip(header, zip(*rows))}
-        except ValueError:
-            pass
-        else:
-            return cols | {"__header__": header}
     cols = {h: [] for h in header}
     for lineno, row in enumerate(rows, start=2):
         if len(row) != len(header):
