@@ -39,12 +39,15 @@ def _posterior(fit_dir: Path):
         return post.load()
 
 
-def window_draws(fit_dir, names, n: int = N_SERIES_DRAWS) -> dict:
-    """``{name: n draws}`` from a fit folder: the posterior's chains, else the phenomenon's draws."""
+def window_draws(fit_dir, names, n: int = N_SERIES_DRAWS, post=None) -> dict:
+    """``{name: n draws}`` from a fit folder: the posterior's chains, else the phenomenon's draws.
+
+    ``post``: the folder's posterior group when already read (:func:`_posterior`).
+    """
     import xarray as xr
 
     fit_dir = Path(fit_dir)
-    post = _posterior(fit_dir)
+    post = _posterior(fit_dir) if post is None else post
     phen = None
     if (fit_dir / "phenomenon.nc").is_file():
         phen = xr.open_dataset(fit_dir / "phenomenon.nc", engine="h5netcdf").load()
@@ -61,19 +64,19 @@ def window_draws(fit_dir, names, n: int = N_SERIES_DRAWS) -> dict:
     return out
 
 
-def change_draws(fit_dir, seed: int, n: int = N_SERIES_DRAWS) -> dict:
+def change_draws(fit_dir, seed: int, n: int = N_SERIES_DRAWS, post=None) -> dict:
     """``{quantity: n draws}`` the change check compares for one fit folder (see :mod:`._changes`).
 
     The sampled quantities of :data:`CHANGE_QUANTITIES` from ``posterior.nc``; a wind card's
     mean speed as ``sqrt(kappa) V̄`` (the common drag factor cancelled), from the parametric
     card's sampled ``V̄`` and ``kappa``, or, for the free spectrum, from the ``V(t)`` draws'
     means turned into process-mean draws with the window's batch-means spread (``seed``
-    makes those reproducible).
+    makes those reproducible).  ``post`` as in :func:`window_draws`.
     """
     import xarray as xr
 
     fit_dir = Path(fit_dir)
-    post = _posterior(fit_dir)
+    post = _posterior(fit_dir) if post is None else post
 
     def pick(flat):
         return flat[np.round(np.linspace(0, flat.size - 1, n)).astype(int)]
@@ -121,11 +124,13 @@ def write_series(out, plan, skipped, records, cfg, provenance=None) -> dict:
     names = list(dict.fromkeys(q for r in ok for q in r["parameters"]))
     by_index = {w.index: w for w in plan}
     windows = [by_index[r["index"]] for r in ok]
+    folders = [out / "windows" / str(r["index"]) for r in ok]
+    posteriors = [_posterior(f) for f in folders]  # read once, for the series' draws and the change check
     draws = {}
     if ok:
-        per = [window_draws(out / "windows" / str(r["index"]), names) for r in ok]
+        per = [window_draws(f, names, post=p) for f, p in zip(folders, posteriors)]
         draws = {q: np.stack([d[q] for d in per]) for q in names if all(q in d for d in per)}
-    compared = [change_draws(out / "windows" / str(r["index"]), r["fit_seed"]) for r in ok]
+    compared = [change_draws(f, r["fit_seed"], post=p) for f, r, p in zip(folders, ok, posteriors)]
     check = find_changes(windows, {q: np.stack([d[q] for d in compared]) for q in CHANGE_QUANTITIES
                                    if compared and all(q in d for d in compared)})
     write_text_atomic(out / "series.csv", series_csv(ok, names))
