@@ -485,7 +485,7 @@ def _expected_and_replicates(model, theta, rng: np.random.Generator):
     """
     exact = debiased_kind(model.likelihood)
     n, s = model.n, len(theta)
-    m = 2 * n  # the circulant embedding of lags 0..N
+    m = 2 * n  # gaussian_records' embedding of the autocovariance at lags 0..N: 2N white samples a draw
     # the noise comes after every draw's white sequence in the stream: skip over those to it
     white = np.random.Generator(type(rng.bit_generator)())
     white.bit_generator.state = rng.bit_generator.state
