@@ -177,7 +177,7 @@ def long(tmp: Path) -> str:
         "run's fit CPU (the log-posterior evaluations are inside the mode search, warm-up and sampling; the writing "
         "is the fit folder without the draws).  Targets: N = 18,000 in ≤ 30 s and ≤ 2 GB for these cards, "
         "N = 108,000 in ≤ 5 min for the generic card.  The boat cards are not in this table: their bin "
-        "correlation is a dense N × N matrix (about 13 GB at N = 18,000).  \"covered\": the 90 % interval holds "
+        "correlation is a dense N × N matrix (about 13 GB at N = 18,000, from `benchmarks/investigations/boat_fit_cost.md`).  \"covered\": the 90 % interval holds "
         "the simulation's truth.\n\n"
         "| card | N | wall s | process CPU s | peak RSS MB | log posterior | mode | warm-up | sampling | "
         "force + phenomenon draws | other writing | steps | max r_hat | min bulk ESS | covered |\n"
@@ -201,7 +201,7 @@ def main(argv=None) -> int:
             load = (load_before, os.getloadavg()[0])
             machine = (f"2-core machine shared with other jobs, 1-min load {load[0]:.1f} at the start and {load[1]:.1f} "
                        "at the end" if max(load) > 2.5 else f"2-core machine, 1-min load {max(load):.1f}")
-            new[name] = body + f"\nCommand: `{cmd.strip()}` ({time.strftime('%Y-%m-%d')}, {machine}; CPU seconds, not wall).\n"
+            new[name] = body + f"\nCommand: `{cmd.strip()}` ({time.strftime('%Y-%m-%d')}, {machine}; times are CPU seconds where not marked wall).\n"
             print(body, flush=True)
     # each part's section is kept between runs (read now, not at the start), so that the parts can be rerun
     # one at a time
