@@ -373,14 +373,17 @@ def test_debiased_expectation_models_the_mean_removal_at_the_lowest_bins():
     assert 0.8 < ratio.mean() < 1.25, ratio
 
 
-def test_bin_correlation_equals_the_dense_covariance_of_the_tapered_dft():
+@pytest.mark.parametrize("n", [96, 97])
+def test_bin_correlation_equals_the_dense_covariance_of_the_tapered_dft(n, monkeypatch):
     """cov(Z_j, Z_k) = g_j^H C g_k and E[Z_j Z_k] = g_j^T C g_k (g as above); cov(I_j, I_k) =
-    |cov|² + |pseudo|² for Gaussian Z: the correlation against that, built directly for n = 96."""
+    |cov|² + |pseudo|² for Gaussian Z: the correlation against that, built directly for n = 96 and 97,
+    and the same when the rows are computed five at a time."""
     from scipy.linalg import toeplitz
 
     from vida_bayes.fit.likelihood import bin_correlation, bin_correlation_weights
+    from vida_bayes.fit.likelihood import weighted
 
-    n, sigma = 96, 0.2
+    sigma = 0.2
     lags = np.arange(n)
     autocov = np.exp(-0.05 * lags) * np.cos(0.9 * lags)  # a narrow-band record: correlated bins
     C = toeplitz(autocov) + sigma**2 * np.eye(n)
@@ -399,6 +402,8 @@ def test_bin_correlation_equals_the_dense_covariance_of_the_tapered_dft():
     assert np.allclose(corr, expected, rtol=1e-9, atol=1e-14)
     weights = bin_correlation_weights(corr)
     assert weights.min() < 0.7 < weights.max() <= 1.0  # the record does have correlated bins
+    monkeypatch.setattr(weighted, "CORRELATION_BLOCK_BYTES", 16 * 2 * n * 5)
+    assert np.allclose(bin_correlation(autocov, sigma, n, bins), expected, rtol=1e-9, atol=1e-14)
 
 
 def test_bin_correlation_of_a_boat_matches_simulated_records():

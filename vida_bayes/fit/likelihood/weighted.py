@@ -9,12 +9,16 @@ fit's mode, :func:`correlation_at`).
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import toeplitz
+import scipy.fft as sfft
 
 from ._fast import whittle_sum
 from .base import WhittleLikelihood, no_gain
 from .debiased import DebiasedWhittle
 from .periodogram import TAPER_FRACTION, taper
+
+
+#: Bytes of one complex scratch array (a block of rows) in :func:`bin_correlation`.
+CORRELATION_BLOCK_BYTES = 32 * 2**20
 
 
 def bin_correlation(autocov, sigma_noise: float, n: int, bins, fraction: float = TAPER_FRACTION) -> np.ndarray:
@@ -23,8 +27,18 @@ def bin_correlation(autocov, sigma_noise: float, n: int, bins, fraction: float =
     Exact for a record of length ``n`` with the autocovariance ``autocov``, its
     mean removed and the taper applied: ``C = F D_w P Gamma P D_w F^H`` and the
     pseudo-covariance ``F D_w P Gamma P D_w F^T`` (``P = I - 11'/n``), with
-    ``cov(I_j, I_k) = |C_jk|² + |C'_jk|²``.  Cost: dense ``n × n`` arrays and
-    ``2n`` FFTs of length ``n`` (about 1 s at n = 1800).
+    ``cov(I_j, I_k) = |C_jk|² + |C'_jk|²``.
+
+    Computed a block of rows at a time, never as ``n × n`` arrays: row ``j`` of
+    ``C`` over every frequency ``k = 0 .. n-1`` is ``n`` times the inverse DFT of
+    ``x_j = D_w P Gamma P D_w phi_j`` (``phi_j(t) = e^{-2 pi i j t / n}``), with
+    ``Gamma`` applied through its circulant embedding of length ``2n``, and since
+    ``M = D_w P Gamma P D_w`` is real and symmetric ``C'_jk = C_{j, n-k}``.  On
+    the embedding's grid the transform of ``D_w phi_j`` is the padded taper's
+    shifted by ``2j`` bins, so each row costs two inverse FFTs (of ``2n`` and
+    ``n`` points).  Memory:
+    the ``M × M`` result and about three times :data:`CORRELATION_BLOCK_BYTES`
+    of scratch; time ``O(M n log n)``.
 
     Parameters
     ----------
@@ -35,24 +49,40 @@ def bin_correlation(autocov, sigma_noise: float, n: int, bins, fraction: float =
     n : int
         Record length (samples).
     bins : ndarray of int
-        The analysis bins (DFT indices).
+        The analysis bins (DFT indices, ``1 <= bins < n / 2``).
     """
     c = np.array(autocov[:n], dtype=float)
     c[0] += sigma_noise**2
-    gam = toeplitz(c)
-    row = gam.mean(axis=1)  # P Gamma P: the record's mean removed
-    gam -= row[:, None]
-    gam -= row[None, :]
-    gam += row.mean()
+    bins = np.asarray(bins)
+    size = 2 * n  # the circulant embedding's length: phi_j is then a shift by 2j of its frequencies
+    column = np.zeros(size)
+    column[:n] = c
+    column[n + 1 :] = c[:0:-1]
+    eigenvalues = sfft.fft(column).real  # of a real symmetric circulant: real up to rounding
     w = taper(n, fraction)
-    gam *= w[:, None]
-    gam *= w[None, :]
-    x = np.fft.fft(gam, axis=0)[bins]  # F_b M, up to 1/n
-    cov = np.conj(np.fft.fft(np.conj(x), axis=1)[:, bins])  # F_b M F_b^H
-    pseudo = np.fft.fft(x, axis=1)[:, bins]  # F_b M F_b^T
-    c2 = np.abs(cov) ** 2 + np.abs(pseudo) ** 2
-    var = np.diag(c2).copy()
-    return c2 / np.sqrt(var[:, None] * var[None, :])
+    w_hat = sfft.fft(w, n=size)  # FFT of the zero-padded taper
+    ones_hat = sfft.fft(np.ones(n), n=size)
+    m = len(bins)
+    c2 = np.empty((m, m))
+    block = max(1, CORRELATION_BLOCK_BYTES // (16 * size))
+    shifted = np.lib.stride_tricks.sliding_window_view(np.concatenate([w_hat, w_hat[:-1]]), size)
+    for start in range(0, m, block):
+        rows = bins[start : start + block]
+        # the padded FFT of P D_w phi_j: the taper's, shifted by 2j, less the mean's share (w_hat[2j] / n)
+        z = shifted[2 * rows]  # a copy
+        z -= (w_hat[2 * rows] / n)[:, None] * ones_hat
+        z *= eigenvalues
+        x = sfft.ifft(z, axis=1)[:, :n]  # Gamma P D_w phi_j
+        del z
+        x -= x.mean(axis=1, keepdims=True)
+        x *= w
+        row = sfft.ifft(x, axis=1)  # row j of C over every k, divided by n (a common factor: cancels)
+        cov, pseudo = row[:, bins], row[:, n - bins]
+        c2[start : start + len(rows)] = cov.real**2 + cov.imag**2 + pseudo.real**2 + pseudo.imag**2
+    inv_sd = 1.0 / np.sqrt(np.diag(c2).copy())
+    c2 *= inv_sd[:, None]
+    c2 *= inv_sd[None, :]
+    return c2
 
 
 def bin_correlation_weights(corr) -> np.ndarray:
