@@ -20,6 +20,7 @@ from pathlib import Path
 
 import pytest
 
+from vida_bayes.cards import load_card
 from vida_bayes.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -144,6 +145,26 @@ def test_fit_bad_input_one_line_before_the_work(case, env, capfd, no_fit):
     assert lines[0].startswith("vida fit: error:") and match in lines[0], lines[0]
     assert _snapshot(env["d"]) == before, "a bad input changed files"
     assert not (env["d"] / "never").exists() and not _leftovers(env["d"] / "never")
+
+
+def test_fit_refuses_a_record_too_long_for_its_bin_correlation(env, capfd, no_fit, monkeypatch):
+    """A boat card's bins' correlation is an M x M matrix (M = N/2 - 1): a record whose matrix would take more
+    than half the machine's memory is refused before the work, in one line saying what to do; the generic card
+    (no correlation weights) is not.  The machine's memory is set to 2 MB here (the record's matrix: 1.6 MB)."""
+    import vida_bayes.fit.run as run
+
+    monkeypatch.setattr(run, "physical_memory_bytes", lambda: 2_000_000)
+    before = _snapshot(env["d"])
+    code, _, err = _run(capfd, ["fit", str(env["tracks"]), "--model", "sailboat_pitch", "--no-progress",
+                                "--out", str(env["d"] / "never")])
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert code == 2 and len(lines) == 1 and "Traceback" not in err, err
+    assert "needs 0.0 GB" not in lines[0] and "bin_weights" in lines[0] and "vida series --window" in lines[0], lines[0]
+    assert _snapshot(env["d"]) == before and not (env["d"] / "never").exists()
+    monkeypatch.setattr(run, "physical_memory_bytes", lambda: 3_300_000)  # the matrix is under half of it: allowed
+    run.check_record_memory(load_card("sailboat_pitch"), 900)
+    monkeypatch.setattr(run, "physical_memory_bytes", lambda: 2_000_000)
+    run.check_record_memory(load_card("generic_oscillator"), 900)
 
 
 OTHER_CASES = [
@@ -346,6 +367,7 @@ def slow(stage, out):
     time.sleep(60)
     real(stage, out)
 io._swap_in = slow
+from vida_bayes.cards import load_card
 from vida_bayes.cli import main
 sys.exit(main(sys.argv[1:]))
 """

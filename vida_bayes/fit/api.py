@@ -16,7 +16,7 @@ from ..tracks_io import read_signal
 from . import results as R
 from .criticism import CRITICISM_FILE, criticise_fit
 from .force import force_draws as _force_draws
-from .run import FitResult, RestSpec, check_record, fit_signal
+from .run import FitResult, RestSpec, check_record, check_record_memory, fit_signal
 
 
 def _with_f0_range(card: Card, f0_range) -> Card:
@@ -266,6 +266,7 @@ def _fit_locked(tracks, out, card, signal, method, fps, seed, force_draws, rest,
     sig = read_signal(tracks, column=signal, fps=fps)
     if f0_range is not None:  # the range asked for is used as given: a record too short for it is refused
         check_record(card_obj, len(sig.y), sig.dt)
+    check_record_memory(card_obj, len(sig.y))  # (fit_signal checks again; here it comes before the work)
     rest_spec = parse_rest(rest) if isinstance(rest, str) or rest is None else rest
     if force_draws < 0:
         raise VidaInputError("--force-draws must be >= 0")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -150,8 +151,39 @@ def fit_prior_to_record(card: Card, n: int, dt: float) -> tuple[Card, list]:
     return dataclasses.replace(card, priors=priors), [note]
 
 
+#: Share of the machine's memory the bins' correlation matrix may take (``bin_weights = "correlation"``).
+CORRELATION_MEMORY_SHARE = 0.5
+
+
+def physical_memory_bytes() -> int | None:
+    """The machine's physical memory (bytes), or ``None`` where the system does not say."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def _size(nbytes: float) -> str:
+    return f"{nbytes / 1e9:.1f} GB" if nbytes >= 1e9 else f"{nbytes / 1e6:.1f} MB"
+
+
+def check_record_memory(card: Card, n: int) -> None:
+    """Refuse a record of ``n`` samples whose bins' correlation matrix (``bin_weights = "correlation"``)
+    would take more than :data:`CORRELATION_MEMORY_SHARE` of the machine's memory."""
+    memory = physical_memory_bytes()
+    need = 8.0 * (n // 2 - 1) ** 2  # the bins' correlation matrix, float64 (likelihood/weighted.py)
+    if card.bin_weights == "correlation" and memory and need > CORRELATION_MEMORY_SHARE * memory:
+        raise VidaInputError(
+            f"a record of {n:,} samples needs {_size(need)} for the correlation of its periodogram bins "
+            f"(card {card.name}: [likelihood] bin_weights = \"correlation\"), more than "
+            f"{CORRELATION_MEMORY_SHARE:.0%} of this machine's {_size(memory)}: fit shorter windows "
+            "('vida series --window SECONDS') or a record at a lower "
+            "frame rate"
+        )
+
+
 def check_record(card: Card, n: int, dt: float) -> None:
-    """Refuse records too short for the prior's lowest frequency."""
+    """Refuse records too short for the prior's lowest frequency, or too long for the card's bin weights."""
     duration = n * dt
     f_lo = card.lowest_frequency_hz()
     cycles = duration * f_lo
@@ -167,6 +199,7 @@ def check_record(card: Card, n: int, dt: float) -> None:
             f"the prior allows f0 up to {np.exp(hi) / (2 * np.pi):.3g} Hz, at or above the Nyquist frequency "
             f"{f_nyq:.3g} Hz of this record; lower the upper bound with --f0-range"
         )
+    check_record_memory(card, n)
 
 
 def fit_signal(
