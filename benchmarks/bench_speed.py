@@ -1,9 +1,10 @@
 """Speed at the size of real footage (issue 25): where a fit's CPU time goes, the short fit, long records.
 
-    python benchmarks/bench_speed.py            # all three parts (about 25 minutes)
+    python benchmarks/bench_speed.py            # all four parts (about 50 minutes)
     python benchmarks/bench_speed.py boat       # the sailboat_pitch fit at the calibration's size, by parts
     python benchmarks/bench_speed.py short      # `vida fit` on the 60 s red-force record, imports included
     python benchmarks/bench_speed.py long       # generic and tree cards, N = 1,800, 18,000, 108,000, --force-draws 50
+    python benchmarks/bench_speed.py long_boat  # sailboat_pitch, N = 1,800 and 18,000 (108,000 is refused), --force-draws 50
 
 Every fit runs in its own process.  Times are CPU seconds of that process (user + system,
 ``resource.getrusage``): on a shared machine CPU time is what a free 2-core machine would spend
@@ -38,6 +39,7 @@ PARTS = [
     ("sandwich map", "sandwich.py", "apply_sandwich"),
     ("force draws", "api.py", "write_force_draws"),
     ("phenomenon draws", "api.py", "write_phenomenon"),
+    ("model check (criticise_fit)", "criticism.py", "criticise_fit"),
     ("fit folder (all writing, draws included)", "api.py", "write_fit_folder"),
     ("  of the fit: log posterior evaluations", "model.py", "__call__"),
     ("  of those: the phenomenon's gain", "model.py", "log_gain"),
@@ -155,33 +157,64 @@ def _covered(fit: dict, truth: dict, names) -> str:
     return ", ".join(out)
 
 
-def long(tmp: Path) -> str:
+#: The boat card's long records: its bins' correlation matrix refuses N = 108,000 (23.3 GB; fit/run.py)
+LONG_BOAT = [("sailboat_pitch", None, ("f0", "zeta", "wave_height_significant"))]
+LONG_BOAT_DURATIONS = (60, 600)
+
+LONG_HEADER = ("| card | N | wall s | process CPU s | peak RSS MB | log posterior | mode | warm-up | sampling | "
+               "force + phenomenon draws | model check | other writing | steps | max r_hat | min bulk ESS | covered |\n"
+               "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n")
+LONG_INTRO = ("Wall time from process start to its exit after `summary.json` (imports included), process CPU and peak "
+              "resident memory of a plain run; the parts (CPU s) are shares of a second, profiled run times the plain "
+              "run's fit CPU (the log-posterior evaluations are inside the mode search, warm-up and sampling; the "
+              "writing is the fit folder without the draws and the model check).  \"covered\": the 90 % interval "
+              "holds the simulation's truth.")
+
+
+def _long_rows(cards, durations, tmp: Path) -> list:
     rows = []
-    for card, rest, names in LONG_CARDS:
-        for duration in LONG_DURATIONS:
+    for card, rest, names in cards:
+        for duration in durations:
             tracks = _simulate(card, duration, 30, tmp / f"{card}-{duration}")
             truth = json.loads((tracks.parent / "truth.json").read_text())["parameters"]
             plain = _fit(tracks, card, force_draws=50, rest=rest)
             r = _fit(tracks, card, force_draws=50, profile=True, rest=rest)
             p = {k: v * plain["fit_cpu"] for k, v in r["parts"].items()}
             draws = p["force draws"] + p["phenomenon draws"]
+            check = p["model check (criticise_fit)"]
             rows.append(f"| {card} | {duration * 30:,} | **{plain['wall']:.1f}** | {plain['process_cpu']:.1f} | "
                         f"{plain['peak_rss_mb']:.0f} | {p['  of the fit: log posterior evaluations']:.1f} | "
                         f"{p['mode search (find_mode)']:.1f} | {p['warm-up (emcee)']:.1f} | {p['sampling (emcee)']:.1f} | "
-                        f"{draws:.1f} | {p['fit folder (all writing, draws included)'] - draws:.1f} | {plain['n_steps']} | "
-                        f"{plain['max_rhat']:.3f} | {plain['min_ess_bulk']:.0f} | {_covered(plain, truth, names)} |")
+                        f"{draws:.1f} | {check:.1f} | {p['fit folder (all writing, draws included)'] - draws - check:.1f} | "
+                        f"{plain['n_steps']} | {plain['max_rhat']:.3f} | {plain['min_ess_bulk']:.0f} | "
+                        f"{_covered(plain, truth, names)} |")
+    return rows
+
+
+def long(tmp: Path) -> str:
+    rows = _long_rows(LONG_CARDS, LONG_DURATIONS, tmp)
     return (
         "### Long records (30 fps, `--force-draws 50`, one simulated record of each card and length)\n\n"
-        "Wall time from process start to its exit after `summary.json` (imports included), process CPU and peak "
-        "resident memory of a plain run; the parts (CPU s) are shares of a second, profiled run times the plain "
-        "run's fit CPU (the log-posterior evaluations are inside the mode search, warm-up and sampling; the writing "
-        "is the fit folder without the draws).  Targets: N = 18,000 in ≤ 30 s and ≤ 2 GB for these cards, "
-        "N = 108,000 in ≤ 5 min for the generic card.  The boat cards are not in this table: their bin "
-        "correlation is a dense N × N matrix (about 13 GB at N = 18,000, from `benchmarks/investigations/boat_fit_cost.md`).  \"covered\": the 90 % interval holds "
-        "the simulation's truth.\n\n"
-        "| card | N | wall s | process CPU s | peak RSS MB | log posterior | mode | warm-up | sampling | "
-        "force + phenomenon draws | other writing | steps | max r_hat | min bulk ESS | covered |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n" + "\n".join(rows) + "\n"
+        + LONG_INTRO + "  Targets: N = 18,000 in ≤ 30 s and ≤ 2 GB for these cards, N = 108,000 in ≤ 5 min for the "
+        "generic card.  The boat card's rows are in the next table.\n\n" + LONG_HEADER + "\n".join(rows) + "\n"
+    )
+
+
+def long_boat(tmp: Path) -> str:
+    from vida_bayes.cards import load_card
+    from vida_bayes.fit.run import check_record_memory
+    from vida_bayes._errors import VidaInputError
+
+    rows = _long_rows(LONG_BOAT, LONG_BOAT_DURATIONS, tmp)
+    try:
+        check_record_memory(load_card(LONG_BOAT[0][0]), 3600 * 30)
+        refused = "N = 108,000 is allowed on this machine but not run here."
+    except VidaInputError as exc:
+        refused = f"N = 108,000 is refused before the work: \"{exc}\""
+    return (
+        "### Long records of the boat card (30 fps, `--force-draws 50`, one simulated record of each length)\n\n"
+        + LONG_INTRO + "  Target: N = 18,000 in ≤ 60 s and ≤ 2 GB.  " + refused + "\n\n" + LONG_HEADER
+        + "\n".join(rows) + "\n"
     )
 
 
@@ -190,14 +223,14 @@ def main(argv=None) -> int:
     if argv and argv[0] == "--child":
         _child(argv[1], argv[2], int(argv[3]), argv[4] == "1", argv[5] if len(argv) > 5 else None)
         return 0
-    which = argv or ["boat", "short", "long"]
+    which = argv or ["boat", "short", "long", "long_boat"]
     report = ROOT / "reports" / "bench_speed.md"
     new = {}
     cmd = "python benchmarks/bench_speed.py " + " ".join(argv)
     with tempfile.TemporaryDirectory() as tmp:
         for name in which:
             load_before = os.getloadavg()[0]
-            body = {"boat": boat, "short": short, "long": long}[name](Path(tmp))
+            body = {"boat": boat, "short": short, "long": long, "long_boat": long_boat}[name](Path(tmp))
             load = (load_before, os.getloadavg()[0])
             machine = (f"2-core machine shared with other jobs, 1-min load {load[0]:.1f} at the start and {load[1]:.1f} "
                        "at the end" if max(load) > 2.5 else f"2-core machine, 1-min load {max(load):.1f}")
@@ -212,7 +245,7 @@ def main(argv=None) -> int:
             sections[name] = body.split("\n<!-- end -->")[0]
     sections.update(new)
     text = "# Speed at the size of real footage (CPU time)\n\n" + "\n".join(
-        f"<!-- part: {name} -->\n{sections[name]}\n<!-- end -->" for name in ("boat", "short", "long") if name in sections)
+        f"<!-- part: {name} -->\n{sections[name]}\n<!-- end -->" for name in ("boat", "short", "long", "long_boat") if name in sections)
     report.write_text(text + "\n")
     return 0
 

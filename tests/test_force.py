@@ -214,10 +214,12 @@ def test_conjugate_gradient_solve_equals_the_dense_solve_and_levinson(monkeypatc
     assert len(calls) == 3 and np.all(np.abs(lev - dense) / scale < 1e-7)
 
 
-def test_a_stalled_conjugate_gradient_row_goes_to_levinson_after_the_stall_window(monkeypatch):
+def test_a_stalled_conjugate_gradient_row_goes_to_the_inverse_after_the_stall_window(monkeypatch):
     """A boat-like covariance (a wave spectrum's cut-off, hull zeros, nine decades of range): CG's
-    residual hardly falls, so after PCG_STALL_ITER iterations the row goes to Levinson recursion (not
-    after 2 x PCG_MAX_ITER), and the answer is Levinson's, with a stable solver's backward error."""
+    residual hardly falls, so after PCG_STALL_ITER iterations the row goes to the matrix's inverse (not
+    after 2 x PCG_MAX_ITER), built by one Levinson recursion (for e_0); the refined answer has a stable
+    solver's backward error and a residual no larger than Levinson recursion's on the right-hand side
+    (measured: 2.7e-8 against 6.8e-6 of |r|; a dense LU solve's 3.1e-8)."""
     from scipy.linalg import toeplitz
 
     n, length = 600, 4800
@@ -234,6 +236,43 @@ def test_a_stalled_conjugate_gradient_row_goes_to_levinson_after_the_stall_windo
     got = F.solve_covariance(c, rhs)
     assert len(stalled) == 1 and stalled[0].tolist() == [0]  # given up in the first attempt, no restart
     assert levinson == [1]
-    assert np.array_equal(got[0], real_levinson(c[0], rhs[0], check_finite=False))
     T = toeplitz(c[0])
     assert np.linalg.norm(T @ got[0] - rhs[0]) / (np.linalg.norm(T, 2) * np.linalg.norm(got[0])) < 1e-12
+    by_levinson = real_levinson(c[0], rhs[0], check_finite=False)
+    assert np.linalg.norm(T @ got[0] - rhs[0]) <= np.linalg.norm(T @ by_levinson - rhs[0])
+    assert np.allclose(got[0], by_levinson, rtol=0, atol=1e-4 * np.abs(by_levinson).max())
+
+
+def test_the_toeplitz_inverse_is_kept_per_key_and_never_trusted_blindly(monkeypatch):
+    """ToeplitzInverse (Gohberg–Semencul) against numpy's inverse; a second solve under the same key needs
+    no Levinson recursion; under a key reused for another matrix the answer is still right: refined against
+    that matrix, and solved by Levinson recursion where the kept inverse does not converge."""
+    from scipy.linalg import toeplitz
+
+    n = 300
+    lags = np.arange(n) / FPS
+    c = np.exp(-0.3 * lags) * np.cos(5.0 * lags)
+    c[0] += 1e-4
+    inv = F.ToeplitzInverse(c)
+    eye = np.eye(n)
+    dense = np.linalg.inv(toeplitz(c))
+    by_formula = np.array([inv.apply(e) for e in eye]).T
+    assert np.abs(by_formula - dense).max() < 1e-9 * np.abs(dense).max()
+    rhs = np.random.default_rng(2).standard_normal((1, n))
+    monkeypatch.setattr(F, "_inverse_cache", {})
+    levinson, real_levinson = [], F.solve_toeplitz
+    monkeypatch.setattr(F, "solve_toeplitz", lambda *a, **k: levinson.append(1) or real_levinson(*a, **k))
+    first = F.solve_covariance(c[None], rhs, maxiter=0, keys=["draw 0"])
+    again = F.solve_covariance(c[None], 2 * rhs, maxiter=0, keys=["draw 0"])
+    assert levinson == [1] and np.allclose(again, 2 * first, rtol=1e-10, atol=0)
+    assert np.allclose(first[0], dense @ rhs[0], rtol=1e-8, atol=0)
+    # the key now names another matrix: one near the first is still solved by refinement (the kept inverse
+    # is then a preconditioner); one far from it (50 times larger: the refinement diverges) by Levinson
+    near = c.copy()
+    near[0] += 1e-5
+    got = F.solve_covariance(near[None], rhs, maxiter=0, keys=["draw 0"])
+    assert levinson == [1] and np.allclose(got[0], np.linalg.solve(toeplitz(near), rhs[0]), rtol=1e-8, atol=0)
+    far = 50 * c
+    got = F.solve_covariance(far[None], rhs, maxiter=0, keys=["draw 0"])
+    assert levinson == [1, 1]
+    assert np.allclose(got[0], np.linalg.solve(toeplitz(far), rhs[0]), rtol=1e-8, atol=0)

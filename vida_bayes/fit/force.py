@@ -61,6 +61,8 @@ method is zero): the record's mean force ``ū`` is the caller's
 """
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 import scipy.fft as spfft
 from scipy.linalg import solve_toeplitz
@@ -91,6 +93,14 @@ PCG_STALL_ITER = 100
 PCG_STALL_DROP = 1e-2
 #: Float64 elements per work array (bounds the draws handled together).
 _CHUNK_ELEMENTS = 1 << 21
+#: Refinement steps of a solve by a Toeplitz matrix's inverse in Gohberg–Semencul form before Levinson
+#: recursion is used instead (:class:`ToeplitzInverse`).
+INVERSE_REFINE_STEPS = 6
+#: Normwise backward error at which a refined solve by the inverse is accepted (a stable solver's, ~N eps).
+INVERSE_BACKWARD_TOL = 1e-13
+#: Bytes of :class:`ToeplitzInverse` factors kept between calls (the force's and the phenomenon's draws of
+#: one fit folder solve with the same covariances).
+_INVERSE_CACHE_BYTES = 128 << 20
 
 
 # -- spectra -------------------------------------------------------------------------
@@ -311,17 +321,20 @@ def _exact_chunk(model, theta, latent, y, L, rng, mean_only):
         Ys = W * A + spfft.rfft(rng.standard_normal((s, L)), axis=1) * np.sqrt(lam_a)
         y_s = spfft.irfft(Ys, n=L, axis=1)[:, :n] + np.sqrt(sigma2)[:, None] * rng.standard_normal((s, n))
         r = y[None, :] - y_s
-    alpha = solve_covariance(c_yy, r)
+    # the covariance of y depends on the draw, the record and L alone: the force's and a phenomenon's latent
+    # draws of one parameter draw share it (equal to rounding), so a Toeplitz inverse built for one serves both
+    keys = [(id(model), n, dt, L, row.tobytes()) for row in theta]
+    alpha = solve_covariance(c_yy, r, keys=keys)
     # an independent check on the period-L covariance (two FFTs): refine once where the residual is not small
     res = r - _apply(lam_y, sigma2, alpha, L)
     bad = np.linalg.norm(res, axis=1) > RESIDUAL_TOL * np.linalg.norm(r, axis=1)
     for i in np.flatnonzero(bad):
-        alpha[i] += solve_toeplitz(c_yy[i], res[i], check_finite=False)
+        alpha[i] += _fallback_solve(c_yy[i], res[i], PCG_TOL, keys[i])
     z = z + spfft.irfft(spfft.rfft(alpha, n=L, axis=1) * cross, n=L, axis=1)[:, :n]
     return z - z.mean(axis=1, keepdims=True)
 
 
-def solve_covariance(c, r, tol: float = PCG_TOL, maxiter: int = PCG_MAX_ITER) -> np.ndarray:
+def solve_covariance(c, r, tol: float = PCG_TOL, maxiter: int = PCG_MAX_ITER, keys=None) -> np.ndarray:
     """``T_i⁻¹ r_i`` for the symmetric positive-definite Toeplitz matrices ``T_i`` with first rows ``c_i``.
 
     Preconditioned conjugate gradients, batched over rows: the Toeplitz product
@@ -334,17 +347,21 @@ def solve_covariance(c, r, tol: float = PCG_TOL, maxiter: int = PCG_MAX_ITER) ->
     restarted from ``x`` once where it is not.  Rows still above ``tol``, rows
     whose residual stalls (:data:`PCG_STALL_ITER`, :data:`PCG_STALL_DROP`), or
     whose preconditioner is not positive (``T`` not positive definite to
-    rounding), are solved by Levinson recursion
-    (:func:`scipy.linalg.solve_toeplitz`).  Cost: four FFTs per iteration
-    (lengths ``2N`` and ``N``) against Levinson's ``O(N²)``: the solve alone, per
-    draw of a fit, 1.7 ms against 5.1 ms at N = 1800, 13-27 ms against 530 ms
-    at N = 18000.
+    rounding), are solved by ``T``'s inverse in Gohberg–Semencul form with
+    iterative refinement (:class:`ToeplitzInverse`: one Levinson recursion,
+    :func:`scipy.linalg.solve_toeplitz`, for its first column, kept under the
+    row's key for the next solve with the same ``T``), or by Levinson recursion
+    on ``r_i`` where that refinement does not converge.  Cost: four FFTs per CG
+    iteration (lengths ``2N`` and ``N``) against Levinson's ``O(N²)``.
 
     Parameters
     ----------
     c : ndarray, shape (S, N)
         Autocovariances at lags ``0 .. N-1`` (the diagonal's noise included).
     r : ndarray, shape (S, N)
+    keys : sequence of hashable, optional
+        One per row: the inverse built for a row that CG gave up on is kept under its key and used for
+        later rows with the same key (the same ``T``, or one equal to rounding); ``None``: nothing kept.
     """
     c = np.asarray(c, dtype=float)
     r = np.asarray(r, dtype=float)
@@ -379,8 +396,122 @@ def solve_covariance(c, r, tol: float = PCG_TOL, maxiter: int = PCG_MAX_ITER) ->
         out[rows] = x
         levinson = np.concatenate([levinson, rows[todo]])
     for i in levinson:
-        out[i] = solve_toeplitz(c[i], r[i], check_finite=False)
+        out[i] = _fallback_solve(c[i], r[i], tol, None if keys is None else keys[i])
     return out
+
+
+class ToeplitzInverse:
+    """The inverse of a symmetric positive-definite Toeplitz matrix ``T`` in Gohberg–Semencul form.
+
+    With ``g = T⁻¹ e_0`` (one Levinson recursion, :func:`scipy.linalg.solve_toeplitz`),
+    ``T⁻¹ = (L_g L_g' - L_h L_h') / g_0``, where ``L_v`` is the lower-triangular
+    Toeplitz matrix whose first column is ``v`` and ``h = (0, g_{N-1}, ..., g_1)``:
+    applying it costs six FFTs of length ``2N``, against Levinson's ``O(N²)`` per
+    right-hand side.  :meth:`solve` refines the product against the matrix solved
+    with (its circulant embedding), so its accuracy does not rest on the formula's
+    rounding, nor on the inverse being that matrix's.
+
+    Parameters
+    ----------
+    c : ndarray, shape (N,)
+        ``T``'s first row (autocovariances at lags ``0 .. N-1``).
+    """
+
+    def __init__(self, c):
+        c = np.asarray(c, dtype=float)
+        n = self.n = len(c)
+        e0 = np.zeros(n)
+        e0[0] = 1.0
+        g = solve_toeplitz(c, e0, check_finite=False)
+        self.scale = 1.0 / g[0]
+        self.g_hat = spfft.rfft(g, 2 * n)
+        self.h_hat = spfft.rfft(np.concatenate([[0.0], g[:0:-1]]), 2 * n)
+        self.c = c
+        self.nbytes = self.g_hat.nbytes + self.h_hat.nbytes + c.nbytes
+
+    @staticmethod
+    def embedding(c) -> np.ndarray:
+        """Eigenvalues of the circulant of period ``2N`` that embeds the Toeplitz matrix of first row ``c``."""
+        n = len(c)
+        embed = np.zeros(2 * n)
+        embed[:n] = c
+        embed[n + 1 :] = c[:0:-1]
+        return spfft.rfft(embed).real
+
+    @staticmethod
+    def matvec(eig, x) -> np.ndarray:
+        """``T x`` for the Toeplitz matrix whose :meth:`embedding` is ``eig`` (exact)."""
+        n = len(x)
+        return spfft.irfft(spfft.rfft(x, 2 * n) * eig, 2 * n)[:n]
+
+    def apply(self, r) -> np.ndarray:
+        """``T⁻¹ r`` by the Gohberg–Semencul formula (rounding grows with ``T``'s condition number)."""
+        n = self.n
+        rev = spfft.rfft(r[::-1], 2 * n)  # L_v' r = J L_v J r (J reverses)
+        a = spfft.irfft(rev * self.g_hat, 2 * n)[:n][::-1]
+        b = spfft.irfft(rev * self.h_hat, 2 * n)[:n][::-1]
+        out = spfft.irfft(spfft.rfft(a, 2 * n) * self.g_hat - spfft.rfft(b, 2 * n) * self.h_hat, 2 * n)[:n]
+        return out * self.scale
+
+    def solve(self, r, c=None, tol: float = PCG_TOL, steps: int = INVERSE_REFINE_STEPS):
+        """``T_c⁻¹ r`` by :meth:`apply` and iterative refinement against ``T_c``, or ``None`` where it does
+        not converge.
+
+        ``c``: the first row of the matrix to solve with (default this inverse's own); the inverse of a
+        matrix equal to it up to rounding serves, and any other only as far as the refinement converges.
+        Refines until the residual is below ``tol`` of ``|r|``, or stops falling (by half a step): an
+        ill-conditioned ``T`` has a residual floor above ``tol`` for any solver (a dense LU solve's
+        included).  The best iterate is returned if its normwise backward error
+        ``|r - T x| / (|T| |x| + |r|)`` (``|T|`` bounded by the embedding's largest eigenvalue) is below
+        :data:`INVERSE_BACKWARD_TOL`, what a backward-stable solver attains; else ``None``.
+        """
+        r = np.asarray(r, dtype=float)
+        eig = self.embedding(self.c if c is None else np.asarray(c, dtype=float))
+        norm_r = np.linalg.norm(r)
+        x = self.apply(r)
+        best, best_norm, last = x, np.inf, np.inf
+        for _ in range(steps + 1):
+            res = r - self.matvec(eig, x)
+            norm = np.linalg.norm(res)
+            if norm < best_norm:
+                best, best_norm = x, norm
+            if norm <= tol * norm_r or norm > 0.5 * last:
+                break
+            last = norm
+            x = x + self.apply(res)
+        if best_norm <= tol * norm_r:
+            return best
+        size = np.abs(eig).max() * np.linalg.norm(best) + norm_r
+        return best if best_norm <= INVERSE_BACKWARD_TOL * size else None
+
+
+_inverse_cache: dict = {}
+_inverse_lock = threading.Lock()  # fits may run in threads (a Dask worker's)
+
+
+def _inverse(c, key) -> ToeplitzInverse:
+    """The :class:`ToeplitzInverse` of ``c``, kept under ``key`` (``None``: not kept; the oldest kept ones
+    are dropped beyond :data:`_INVERSE_CACHE_BYTES`)."""
+    if key is not None:
+        with _inverse_lock:
+            hit = _inverse_cache.get(key)
+        if hit is not None and hit.n == len(c):
+            return hit
+    inv = ToeplitzInverse(c)
+    if key is not None:
+        with _inverse_lock:
+            while _inverse_cache and sum(v.nbytes for v in _inverse_cache.values()) + inv.nbytes > _INVERSE_CACHE_BYTES:
+                _inverse_cache.pop(next(iter(_inverse_cache)))  # the oldest first
+            _inverse_cache[key] = inv
+    return inv
+
+
+def _fallback_solve(c, r, tol: float, key) -> np.ndarray:
+    """``T⁻¹ r`` where conjugate gradients gave up: by the (kept) inverse of ``T`` with refinement, else by
+    Levinson recursion on ``r`` itself.  A kept inverse built from another ``T`` (a key reused) fails its
+    refinement and so falls through to Levinson: the answer never rests on the key."""
+    x = _inverse(c, key).solve(r, c, tol)
+    return solve_toeplitz(c, r, check_finite=False) if x is None else x
 
 
 def _pcg(x, res, todo, bound, matvec, precond, maxiter) -> np.ndarray:
