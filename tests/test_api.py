@@ -99,3 +99,26 @@ def test_no_arviz_banner_on_import(tmp_path):
     bare = subprocess.run([sys.executable, "-c", "import arviz"], env={**env, "XDG_CACHE_HOME": str(other_day)},
                           capture_output=True, text=True, cwd=tmp_path)
     assert "FutureWarning" in bare.stderr  # without vida_bayes the banner shows: the check above can fail
+
+
+def test_a_reloaded_boat_fit_has_the_fit_s_model(tmp_path):
+    """A fit folder reloaded (what `vida report` draws from) rebuilds the fit's model, the boat's hull and sea
+    included: its expected periodogram at the posterior draws explains the data (mean I / lambda near 1; the
+    model without the wave gain, which load_fit rebuilt before, gave a mean ratio far from 1), and the
+    draws carry the phenomenon's coordinates."""
+    from vida_bayes.simulate import simulate_card
+
+    rec, _ = simulate_card("sailboat_pitch", duration=70.0, fps=4.0, seed=14)
+    quick = {"sampler.min_steps": 200, "sampler.max_steps": 200, "sampler.check_every": 200, "sampler.n_starts": 3,
+             "sampler.screen_draws": 200}
+    fit = vida_bayes.fit_signal(rec.y, 0.25, card="sailboat_pitch", set=quick, seed=6, force_draws=0)
+    model = fit.model
+    assert type(model.phenomenon).__name__ == "WavePhenomenon"
+    assert fit.theta.shape[1] == len(model.names) and model.names[-4:] == ["log_hull_along", "log_draft", "log_hs", "log_tp"]
+    lam, _ = model.expected_power(fit.theta[:: max(1, len(fit.theta) // 50)])
+    ratio = (model.power / lam).mean(axis=1)
+    assert np.all((ratio > 0.5) & (ratio < 2)) and abs(np.median(ratio) - 1) < 0.1, (ratio.min(), ratio.max())
+    without_gain = vida_bayes.fit.model.OscillatorModel(model.y, model.dt, model.card)
+    lam0, _ = without_gain.expected_power(fit.theta[:5, : without_gain.ndim])
+    wrong = (model.power / lam0).mean(axis=1)
+    assert np.all((wrong < 0.5) | (wrong > 2)), wrong  # the failure this test catches

@@ -97,6 +97,10 @@ def summary_header(result: FitResult, signal, t, command=None, seed=0, fps_overr
             "n_rows": signal.n_rows if signal is not None else model.n,
             "n_invalid": signal.n_invalid if signal is not None else 0,
             "fps_override": fps_override,
+            # what binds the card's phenomenon to the record: load_fit rebuilds the fit's model from them
+            "rest": dataclasses.asdict(result.rest),
+            "options": {k: (list(v) if isinstance(v, tuple) else v)
+                        for k, v in getattr(model.phenomenon, "options", {}).items()},
         },
         "seed": int(seed),
         "paper": paper.as_dict(),

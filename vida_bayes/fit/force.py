@@ -347,12 +347,9 @@ def solve_covariance(c, r, tol: float = PCG_TOL, maxiter: int = PCG_MAX_ITER, ke
     restarted from ``x`` once where it is not.  Rows still above ``tol``, rows
     whose residual stalls (:data:`PCG_STALL_ITER`, :data:`PCG_STALL_DROP`), or
     whose preconditioner is not positive (``T`` not positive definite to
-    rounding), are solved by ``T``'s inverse in Gohberg–Semencul form with
-    iterative refinement (:class:`ToeplitzInverse`: one Levinson recursion,
-    :func:`scipy.linalg.solve_toeplitz`, for its first column, kept under the
-    row's key for the next solve with the same ``T``), or by Levinson recursion
-    on ``r_i`` where that refinement does not converge.  Cost: four FFTs per CG
-    iteration (lengths ``2N`` and ``N``) against Levinson's ``O(N²)``.
+    rounding), go to :func:`_fallback_solve` (``T``'s inverse with refinement, else
+    Levinson).  Cost: four FFTs per CG iteration (lengths ``2N`` and ``N``)
+    against Levinson's ``O(N²)``.
 
     Parameters
     ----------
@@ -360,8 +357,7 @@ def solve_covariance(c, r, tol: float = PCG_TOL, maxiter: int = PCG_MAX_ITER, ke
         Autocovariances at lags ``0 .. N-1`` (the diagonal's noise included).
     r : ndarray, shape (S, N)
     keys : sequence of hashable, optional
-        One per row: the inverse built for a row that CG gave up on is kept under its key and used for
-        later rows with the same key (the same ``T``, or one equal to rounding); ``None``: nothing kept.
+        One per row: the inverse built for a row CG gave up on is kept under its key (``None``: not kept).
     """
     c = np.asarray(c, dtype=float)
     r = np.asarray(r, dtype=float)
@@ -395,7 +391,7 @@ def solve_covariance(c, r, tol: float = PCG_TOL, maxiter: int = PCG_MAX_ITER, ke
             todo = todo[true > bound[todo]]
         out[rows] = x
         levinson = np.concatenate([levinson, rows[todo]])
-    for i in levinson:
+    for i in levinson:  # CG gave up
         out[i] = _fallback_solve(c[i], r[i], tol, None if keys is None else keys[i])
     return out
 

@@ -166,7 +166,8 @@ def load_fit(fit_dir) -> FitFolder:
 
 
 def _model_and_draws(idata, summary: dict, pfile: Path):
-    """The model rebuilt from the card and the observed signal, and the flattened draws (sampled coordinates)."""
+    """The fit's model rebuilt from the card and the observed signal (its phenomenon bound to the record as
+    the fit bound it), and the flattened draws (sampled coordinates)."""
     attrs = dict(getattr(idata, "attrs", {}) or {})
     if "vida_bayes_format_version" not in attrs:
         raise VidaInputError(f"'{pfile}' was not written by vida_bayes (no format version attribute)")
@@ -175,6 +176,8 @@ def _model_and_draws(idata, summary: dict, pfile: Path):
     from ..card_set import card_set_from_summary, load_card_with
     from ..cards import load_card
     from .model import OscillatorModel
+    from .results import extra_names
+    from .run import RestSpec, build_model, fit_prior_to_record
 
     card_ref = summary["model"].get("path") or summary["model"]["card"]
     try:
@@ -183,15 +186,24 @@ def _model_and_draws(idata, summary: dict, pfile: Path):
         card = load_card(summary["model"]["card"])
     card = load_card_with(card, card_set_from_summary(summary))  # the fit's --set overrides
     y = np.asarray(idata.observed_data["y"].values, dtype=float)
-    model = OscillatorModel(y, float(attrs["dt"]), card)
+    dt = float(attrs["dt"])
     post = idata.posterior
-    theta = np.concatenate(
-        [
-            np.log(post["omega0"].values).reshape(-1, 1),
-            np.log(post["gamma"].values).reshape(-1, 1),
-            np.log(post["sigma_noise"].values).reshape(-1, 1),
-            post["log_force_psd"].values.reshape(-1, model.n_knots),
-        ],
-        axis=1,
-    )
-    return model, theta
+    inp = summary.get("input", {})
+    model = None
+    if card.phenomenon is not None and "rest" in inp:
+        # the phenomenon (a boat's hull and sea, a wind spectrum) shapes the force spectrum: without it the
+        # model's expected periodogram and force draws are not the fit's
+        rest = RestSpec(**inp["rest"])
+        options = {k: (tuple(v) if isinstance(v, list) else v) for k, v in (inp.get("options") or {}).items()}
+        model = build_model(y, dt, fit_prior_to_record(card, len(y), dt)[0], rest, options)
+        if not all(name in post for name in extra_names(model)):
+            model = None  # a folder from before the phenomenon's parameters were kept: the base model
+    if model is None:
+        model = OscillatorModel(y, dt, card)
+    columns = [np.log(post["omega0"].values).reshape(-1, 1), np.log(post["gamma"].values).reshape(-1, 1),
+               np.log(post["sigma_noise"].values).reshape(-1, 1), post["log_force_psd"].values.reshape(-1, model.n_knots)]
+    physical = iter(extra_names(model))
+    for name in model.names[model.n_base :]:
+        values = post["x_rest"].values if name == "x_rest" else post[next(physical)].values
+        columns.append((np.log(values) if name.startswith("log_") else values).reshape(-1, 1))
+    return model, np.concatenate(columns, axis=1)

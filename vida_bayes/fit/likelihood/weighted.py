@@ -68,21 +68,27 @@ def bin_correlation(autocov, sigma_noise: float, n: int, bins, fraction: float =
     shifted = np.lib.stride_tricks.sliding_window_view(np.concatenate([w_hat, w_hat[:-1]]), size)
     for start in range(0, m, block):
         rows = bins[start : start + block]
-        # the padded FFT of P D_w phi_j: the taper's, shifted by 2j, less the mean's share (w_hat[2j] / n)
-        z = shifted[2 * rows]  # a copy
-        z -= (w_hat[2 * rows] / n)[:, None] * ones_hat
-        z *= eigenvalues
-        x = sfft.ifft(z, axis=1)[:, :n]  # Gamma P D_w phi_j
-        del z
-        x -= x.mean(axis=1, keepdims=True)
-        x *= w
-        row = sfft.ifft(x, axis=1)  # row j of C over every k, divided by n (a common factor: cancels)
+        row = _covariance_rows(rows, shifted, w_hat, ones_hat, eigenvalues, w)
         cov, pseudo = row[:, bins], row[:, n - bins]
         c2[start : start + len(rows)] = cov.real**2 + cov.imag**2 + pseudo.real**2 + pseudo.imag**2
     inv_sd = 1.0 / np.sqrt(np.diag(c2).copy())
     c2 *= inv_sd[:, None]
     c2 *= inv_sd[None, :]
     return c2
+
+
+def _covariance_rows(rows, shifted, w_hat, ones_hat, eigenvalues, w) -> np.ndarray:
+    """Rows ``rows`` of ``C`` over every frequency, divided by ``n`` (:func:`bin_correlation`)."""
+    n = len(w)
+    # the padded FFT of P D_w phi_j: the taper's, shifted by 2j, less the mean's share (w_hat[2j] / n)
+    z = shifted[2 * rows]  # a copy
+    z -= (w_hat[2 * rows] / n)[:, None] * ones_hat
+    z *= eigenvalues
+    x = sfft.ifft(z, axis=1)[:, :n]  # Gamma P D_w phi_j
+    del z
+    x -= x.mean(axis=1, keepdims=True)
+    x *= w
+    return sfft.ifft(x, axis=1)
 
 
 def bin_correlation_weights(corr) -> np.ndarray:
