@@ -276,3 +276,23 @@ def test_the_toeplitz_inverse_is_kept_per_key_and_never_trusted_blindly(monkeypa
     got = F.solve_covariance(far[None], rhs, maxiter=0, keys=["draw 0"])
     assert levinson == [1, 1]
     assert np.allclose(got[0], np.linalg.solve(toeplitz(far), rhs[0]), rtol=1e-8, atol=0)
+
+
+def test_the_kept_inverses_serve_a_fit_folders_second_pass_over_its_draws(monkeypatch):
+    """A fit folder solves with each draw's covariance twice (the force's draws, then the phenomenon's, at least
+    200 draws each, in the same order): the second pass needs no Levinson recursion, and the cache holds 200
+    kept inverses at the longest record the exact draws take (EXACT_MAX_N)."""
+    n, draws = 64, 200
+    lags = np.arange(n) / FPS
+    rng = np.random.default_rng(4)
+    rows = [np.exp(-0.3 * lags) * np.cos((4.0 + 0.01 * k) * lags) + np.eye(n)[0] * 1e-4 for k in range(draws)]
+    rhs = rng.standard_normal((draws, n))
+    monkeypatch.setattr(F, "_inverse_cache", {})
+    levinson, real_levinson = [], F.solve_toeplitz
+    monkeypatch.setattr(F, "solve_toeplitz", lambda *a, **k: levinson.append(1) or real_levinson(*a, **k))
+    keys = [f"draw {k}" for k in range(draws)]
+    for _ in range(2):
+        F.solve_covariance(np.array(rows), rhs, maxiter=0, keys=keys)
+    assert len(levinson) == draws
+    assert F.ToeplitzInverse(rows[0]).nbytes == 16 * n
+    assert F._INVERSE_CACHE_BYTES >= draws * 16 * F.EXACT_MAX_N  # room for one pass over the draws

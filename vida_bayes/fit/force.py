@@ -98,8 +98,9 @@ _CHUNK_ELEMENTS = 1 << 21
 INVERSE_REFINE_STEPS = 6
 #: Normwise backward error at which a refined solve by the inverse is accepted (a stable solver's, ~N eps).
 INVERSE_BACKWARD_TOL = 1e-13
-#: Bytes of :class:`ToeplitzInverse` factors kept between calls (the force's and the phenomenon's draws of
-#: one fit folder solve with the same covariances).
+#: Bytes of :class:`ToeplitzInverse` factors kept between calls: the force's and the phenomenon's draws of
+#: one fit folder solve with the same covariances, 200 draws each at least (a kept factor is 16 N bytes:
+#: 0.3 MB at N = 18,000).
 _INVERSE_CACHE_BYTES = 128 << 20
 
 
@@ -418,12 +419,14 @@ class ToeplitzInverse:
         n = self.n = len(c)
         e0 = np.zeros(n)
         e0[0] = 1.0
-        g = solve_toeplitz(c, e0, check_finite=False)
-        self.scale = 1.0 / g[0]
-        self.g_hat = spfft.rfft(g, 2 * n)
-        self.h_hat = spfft.rfft(np.concatenate([[0.0], g[:0:-1]]), 2 * n)
+        self.g = solve_toeplitz(c, e0, check_finite=False)
         self.c = c
-        self.nbytes = self.g_hat.nbytes + self.h_hat.nbytes + c.nbytes
+        self.nbytes = self.g.nbytes + c.nbytes  # what a kept inverse holds (the transforms are made per solve)
+
+    def _transforms(self):
+        """``(FFT of g, FFT of h, 1 / g_0)`` on ``2N`` points."""
+        n, g = self.n, self.g
+        return spfft.rfft(g, 2 * n), spfft.rfft(np.concatenate([[0.0], g[:0:-1]]), 2 * n), 1.0 / g[0]
 
     @staticmethod
     def embedding(c) -> np.ndarray:
@@ -440,14 +443,16 @@ class ToeplitzInverse:
         n = len(x)
         return spfft.irfft(spfft.rfft(x, 2 * n) * eig, 2 * n)[:n]
 
-    def apply(self, r) -> np.ndarray:
-        """``T⁻¹ r`` by the Gohberg–Semencul formula (rounding grows with ``T``'s condition number)."""
+    def apply(self, r, transforms=None) -> np.ndarray:
+        """``T⁻¹ r`` by the Gohberg–Semencul formula (rounding grows with ``T``'s condition number);
+        ``transforms``: :meth:`_transforms`, if already made."""
         n = self.n
+        g_hat, h_hat, scale = self._transforms() if transforms is None else transforms
         rev = spfft.rfft(r[::-1], 2 * n)  # L_v' r = J L_v J r (J reverses)
-        a = spfft.irfft(rev * self.g_hat, 2 * n)[:n][::-1]
-        b = spfft.irfft(rev * self.h_hat, 2 * n)[:n][::-1]
-        out = spfft.irfft(spfft.rfft(a, 2 * n) * self.g_hat - spfft.rfft(b, 2 * n) * self.h_hat, 2 * n)[:n]
-        return out * self.scale
+        a = spfft.irfft(rev * g_hat, 2 * n)[:n][::-1]
+        b = spfft.irfft(rev * h_hat, 2 * n)[:n][::-1]
+        out = spfft.irfft(spfft.rfft(a, 2 * n) * g_hat - spfft.rfft(b, 2 * n) * h_hat, 2 * n)[:n]
+        return out * scale
 
     def solve(self, r, c=None, tol: float = PCG_TOL, steps: int = INVERSE_REFINE_STEPS):
         """``T_c⁻¹ r`` by :meth:`apply` and iterative refinement against ``T_c``, or ``None`` where it does
@@ -463,8 +468,9 @@ class ToeplitzInverse:
         """
         r = np.asarray(r, dtype=float)
         eig = self.embedding(self.c if c is None else np.asarray(c, dtype=float))
+        transforms = self._transforms()
         norm_r = np.linalg.norm(r)
-        x = self.apply(r)
+        x = self.apply(r, transforms)
         best, best_norm, last = x, np.inf, np.inf
         for _ in range(steps + 1):
             res = r - self.matvec(eig, x)
@@ -474,7 +480,7 @@ class ToeplitzInverse:
             if norm <= tol * norm_r or norm > 0.5 * last:
                 break
             last = norm
-            x = x + self.apply(res)
+            x = x + self.apply(res, transforms)
         if best_norm <= tol * norm_r:
             return best
         size = np.abs(eig).max() * np.linalg.norm(best) + norm_r

@@ -1,0 +1,123 @@
+"""Can a long boat record be fitted at a lower frame rate, and stay right?
+
+**Question.** A ``sailboat_pitch`` fit of ten minutes at 30 fps (N = 18,000) costs minutes, most of
+it in log-posterior evaluations whose cost grows with N, although everything the card models lies
+below about 1.2 Hz (``band_hz``) and the frame rate's 15 Hz Nyquist band above it holds only
+tracking noise.  Low-pass filtering and decimating the record before the fit (one of the issue's
+candidate designs) would cut N six-fold at 5 fps.  Do the fit's intervals still cover the truth,
+and what does it save?
+
+**Answer.** ANSWER
+
+The filter: a zero-phase low-pass whose power response ``|H|²`` is a raised cosine centred on the
+new Nyquist frequency ``f_N`` (1 below ``(1 - beta) f_N``, 0 above ``(1 + beta) f_N``, beta = 0.2), applied by
+FFT to the whole record, then every q-th sample kept and 5 s trimmed at each end (the circular
+filter's wrap-around).  ``|H(f_N - d)|² + |H(f_N + d)|² = 1``, so white tracking noise stays
+exactly white after decimation, with variance ``sigma² / q``: the decimated record is what the
+card's likelihood assumes (a signal below the band's edge, white noise), and the fit's
+``sigma_noise`` is ``sigma / sqrt(q)`` (compared with the truth so scaled).  The boat's response
+above ``(1 - beta) f_N`` = 2 Hz is negligible (the hull's gain falls as ``e^{-2kd}`` and the sea's
+as ``f^-5``).
+
+Each record: parameters drawn from the card's prior (the calibration's ``truth_from_prior``),
+600 s simulated at 30 fps in the time domain, decimated, fitted with ``fit_signal`` as ``vida fit``
+fits (no fit folder).
+
+Run (from the repository root)::
+
+    .venv/bin/python benchmarks/investigations/decimated_boat.py --records 16 --q 6 [--jobs 2]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import numpy as np  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(ROOT))
+
+DURATION, FPS, BETA, TRIM_S = 600.0, 30.0, 0.2, 5.0
+CHECKED = ("f0", "zeta", "hs", "tp", "hull_along", "draft", "sigma_noise")
+
+
+def decimate_power_complementary(y, q: int, beta: float = BETA) -> np.ndarray:
+    """``y`` low-passed (``|H|²`` a raised cosine about the new Nyquist frequency) and every ``q``-th sample kept."""
+    n = len(y)
+    f = np.fft.rfftfreq(n)  # cycles per sample
+    f_n = 0.5 / q
+    x = np.clip((f - (1 - beta) * f_n) / (2 * beta * f_n), 0.0, 1.0)
+    h = np.sqrt(0.5 * (1 + np.cos(np.pi * x)))
+    filtered = np.fft.irfft(np.fft.rfft(y - y.mean()) * h, n) + y.mean()
+    return filtered[::q]
+
+
+def one(args) -> dict:
+    index, q, seed = args
+    from vida_bayes.calibration import simulation_seeds
+    from vida_bayes.cards import load_card
+    from vida_bayes.fit.run import fit_signal
+    from vida_bayes.simulate import calibration_rest, simulate_oscillator, truth_from_prior
+
+    card = load_card("sailboat_pitch")
+    sim_rng, fit_seed, _ = simulation_seeds(seed, index)
+    kwargs, theta = truth_from_prior(card, DURATION, FPS, sim_rng)
+    sim = simulate_oscillator(duration=DURATION, fps=FPS, rng=sim_rng, **kwargs)
+    y = decimate_power_complementary(np.asarray(sim.y, dtype=float), q)
+    trim = int(round(TRIM_S * FPS / q))
+    y = y[trim:-trim]
+    t0 = time.perf_counter()
+    fit = fit_signal(y, q / FPS, card, method="bayes", seed=fit_seed, progress=False, rest=calibration_rest(card))
+    elapsed = time.perf_counter() - t0
+    names = fit.model.names
+    draws = fit.theta.reshape(-1, fit.theta.shape[-1])
+
+    def quantities(th):
+        omega0, gamma = np.exp(th[..., 0]), np.exp(th[..., 1])
+        return {"f0": omega0 / (2 * np.pi), "zeta": gamma / (2 * omega0), "sigma_noise": np.exp(th[..., 2]),
+                **{k: np.exp(th[..., names.index("log_" + k)]) for k in ("hs", "tp", "hull_along", "draft")}}
+
+    post, truth = quantities(draws), quantities(theta[None])
+    truth["sigma_noise"] = truth["sigma_noise"] / np.sqrt(q)
+    out = {"index": index, "n": len(y), "fit_s": elapsed, "steps": int(fit.run.n_steps)}
+    for k in CHECKED:
+        lo, mid, hi = np.quantile(post[k], [0.05, 0.5, 0.95])
+        sd = np.std(np.log(post[k]))
+        out[k] = {"covered": bool(lo <= truth[k][0] <= hi), "z": float((np.log(mid) - np.log(truth[k][0])) / sd)}
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--records", type=int, default=16)
+    ap.add_argument("--q", type=int, default=6)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--seed", type=int, default=2026)
+    a = ap.parse_args(argv)
+    tasks = [(i, a.q, a.seed) for i in range(a.records)]
+    if a.jobs > 1:
+        import multiprocessing as mp
+
+        with mp.get_context("spawn").Pool(a.jobs) as pool:
+            rows = pool.map(one, tasks)
+    else:
+        rows = [one(t) for t in tasks]
+    print(f"q = {a.q} ({FPS / a.q:g} fps), {len(rows)} records of N = {rows[0]['n']}: fit {np.mean([r['fit_s'] for r in rows]):.1f} s "
+          f"wall on average (min {min(r['fit_s'] for r in rows):.1f}, max {max(r['fit_s'] for r in rows):.1f}), "
+          f"steps {np.median([r['steps'] for r in rows]):.0f} (median)")
+    print("| quantity | 90 % coverage | mean z | sd z |\n|---|---|---|---|")
+    for k in CHECKED:
+        z = np.array([r[k]["z"] for r in rows])
+        cov = np.mean([r[k]["covered"] for r in rows])
+        print(f"| {k} | {cov:.2f} ({sum(r[k]['covered'] for r in rows)} of {len(rows)}) | {z.mean():+.2f} | {z.std(ddof=1):.2f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
