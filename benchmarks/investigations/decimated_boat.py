@@ -25,11 +25,13 @@ fits (no fit folder).
 
 Run (from the repository root)::
 
-    .venv/bin/python benchmarks/investigations/decimated_boat.py --records 16 --q 6 [--jobs 2]
+    .venv/bin/python benchmarks/investigations/decimated_boat.py --records 8 --q 6 --out decimated.jsonl
+    .venv/bin/python benchmarks/investigations/decimated_boat.py --first 8 --records 8 --q 6 --out decimated.jsonl
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -96,11 +98,13 @@ def one(args) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--records", type=int, default=16)
+    ap.add_argument("--first", type=int, default=0, help="index of the first record (to extend a run)")
     ap.add_argument("--q", type=int, default=6)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--out", type=Path, help="JSON-lines file the records are appended to; the summary is over all of it")
     a = ap.parse_args(argv)
-    tasks = [(i, a.q, a.seed) for i in range(a.records)]
+    tasks = [(i, a.q, a.seed) for i in range(a.first, a.first + a.records)]
     if a.jobs > 1:
         import multiprocessing as mp
 
@@ -108,8 +112,13 @@ def main(argv=None) -> int:
             rows = pool.map(one, tasks)
     else:
         rows = [one(t) for t in tasks]
-    print(f"q = {a.q} ({FPS / a.q:g} fps), {len(rows)} records of N = {rows[0]['n']}: fit {np.mean([r['fit_s'] for r in rows]):.1f} s "
-          f"wall on average (min {min(r['fit_s'] for r in rows):.1f}, max {max(r['fit_s'] for r in rows):.1f}), "
+    if a.out is not None:
+        with a.out.open("a") as f:
+            f.writelines(json.dumps(r) + "\n" for r in rows)
+        rows = [json.loads(line) for line in a.out.read_text().splitlines() if line.strip()]
+    times = [r["fit_s"] for r in rows]
+    print(f"q = {a.q} ({FPS / a.q:g} fps), {len(rows)} records of N = {rows[0]['n']}: fit {np.mean(times):.1f} s "
+          f"wall on average (median {np.median(times):.1f}, min {min(times):.1f}, max {max(times):.1f}), "
           f"steps {np.median([r['steps'] for r in rows]):.0f} (median)")
     print("| quantity | 90 % coverage | mean z | sd z |\n|---|---|---|---|")
     for k in CHECKED:

@@ -176,9 +176,8 @@ def check_record_memory(card: Card, n: int) -> None:
         raise VidaInputError(
             f"a record of {n:,} samples needs {_size(need)} for the correlation of its periodogram bins "
             f"(card {card.name}: [likelihood] bin_weights = \"correlation\"), more than "
-            f"{CORRELATION_MEMORY_SHARE:.0%} of this machine's {_size(memory)}: fit shorter windows "
-            "('vida series --window SECONDS') or a record at a lower "
-            "frame rate"
+            f"{CORRELATION_MEMORY_SHARE:.0%} of this machine's {_size(memory)}: fit it in shorter windows "
+            "('vida series --window SECONDS')"
         )
 
 
