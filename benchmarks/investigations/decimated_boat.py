@@ -3,11 +3,34 @@
 **Question.** A ``sailboat_pitch`` fit of ten minutes at 30 fps (N = 18,000) costs minutes, most of
 it in log-posterior evaluations whose cost grows with N, although everything the card models lies
 below about 1.2 Hz (``band_hz``) and the frame rate's 15 Hz Nyquist band above it holds only
-tracking noise.  Low-pass filtering and decimating the record before the fit (one of the issue's
-candidate designs) would cut N six-fold at 5 fps.  Do the fit's intervals still cover the truth,
+tracking noise.  Low-pass filtering and decimating the record before the fit would cut N six-fold at
+5 fps.  Do the fit's intervals still cover the truth,
 and what does it save?
 
-**Answer.** ANSWER
+**Answer: faster, and nearly right, but ζ comes out high.**  Over 16 records decimated to 5 fps
+(q = 6, N = 2,950), the fits took 24–48 s each on an idle machine (second run below; the first ran
+beside a 7-minute benchmark fit: 34–354 s), against 407 s for one undecimated fit at N = 18,000
+(``bench_speed.py long_boat``).  The 90 % intervals covered H_s, the draft 16 of 16, T_p, the hull
+length and σ_noise 15 of 16, f0 13 of 16 and ζ 14 of 16; but ζ's posterior medians sat high, mean z
++0.82 and +0.74 in the two runs (+0.78 over 16: about 2.8 standard errors), so ζ is biased by most of a
+posterior sd.  Whether that is the decimation's or the long record's (the card is calibrated on 180 s
+records; on the tree card the long records' ζ is overdispersed, see long_window_coverage.py) these
+runs do not separate: that needs the same records fitted undecimated (7 minutes each).  So decimation
+is the design that can bring a 10-minute boat fit under a minute, and it must not ship as a card's
+default before that comparison and a ≥ 100-simulation calibration at N = 18,000.
+
+Runs (``--records 8 --q 6``, then ``--first 8 --records 8 --q 6 --jobs 2 --out ...``; z = (log median −
+log truth) / posterior sd of the log; the binomial sd of 8 intervals at 90 % is 0.11):
+
+| quantity | records 0–7: coverage, mean z, sd z | records 8–15 |
+|---|---|---|
+| f0 | 0.75, −0.25, 0.98 | 0.88, −0.04, 0.66 |
+| ζ | 0.88, +0.82, 1.21 | 0.88, +0.74, 1.03 |
+| H_s (the JONSWAP parameter) | 1.00, +0.12, 0.79 | 1.00, +0.36, 0.73 |
+| T_p | 1.00, −0.22, 0.89 | 0.88, +0.76, 0.75 |
+| hull length | 0.88, +0.10, 1.08 | 1.00, −0.13, 0.56 |
+| draft | 1.00, +0.05, 0.71 | 1.00, −0.04, 0.77 |
+| σ_noise (against σ / sqrt(q)) | 0.88, +0.33, 1.04 | 1.00, +0.18, 0.68 |
 
 The filter: a zero-phase low-pass whose power response ``|H|²`` is a raised cosine centred on the
 new Nyquist frequency ``f_N`` (1 below ``(1 - beta) f_N``, 0 above ``(1 + beta) f_N``, beta = 0.2), applied by
