@@ -222,3 +222,13 @@ def test_scene_card_parser_random_values(name, data):
 @pytest.mark.parametrize("name", sorted(SCENES))
 def test_scene_card_shipped_defaults_load(name):
     assert _load_scene_text(name, SCENE_TEXT[name])["path"]
+
+
+@pytest.mark.parametrize("value", ["1e+308", "100000000", "65", "1"])
+def test_card_knot_count_out_of_range_is_one_line(value):
+    """A knot count far beyond what a spectrum can use once made the card's coordinate names a list of
+    1e308 strings (the process ran out of memory); it is now refused in one line, as is too small a count."""
+    text = re.sub(r"(?m)^n_knots = 8", f"n_knots = {value}", CARD_TEXT)
+    assert text != CARD_TEXT
+    with pytest.raises(VidaInputError, match="n_knots: between 2 and 64"):
+        _load_card_text(text)

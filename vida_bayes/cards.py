@@ -201,6 +201,10 @@ def resolve_card_path(card: str | Path) -> Path:
     )
 
 
+#: The most force-spectrum knots a card may ask for (the shipped cards use 6-8; each is a sampled coordinate).
+MAX_KNOTS = 64
+
+
 def _number(table, key, where, default=None, positive=False, integer=False):
     if key not in table:
         if default is None:
@@ -265,8 +269,8 @@ def card_from_dict(raw: dict, path: Path | None = None) -> Card:
     if kind != "free":
         raise VidaInputError(f"force_spectrum.kind: unknown kind {kind!r} (this card type supports 'free')")
     n_knots = _number(spec, "n_knots", "force_spectrum", 8, positive=True, integer=True)
-    if n_knots < 2:
-        raise VidaInputError("force_spectrum.n_knots: need at least 2 knots")
+    if not 2 <= n_knots <= MAX_KNOTS:
+        raise VidaInputError(f"force_spectrum.n_knots: between 2 and {MAX_KNOTS} knots, got {n_knots}")
     min_spacing = _number(spec, "min_spacing_octaves", "force_spectrum", 1.0 / 3.0, positive=True)
     if "level" not in spec:
         raise VidaInputError("the model card needs force_spectrum.level (a prior on ln G_u at the lowest knot)")

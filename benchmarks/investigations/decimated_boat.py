@@ -73,7 +73,10 @@ CHECKED = ("f0", "zeta", "hs", "tp", "hull_along", "draft", "sigma_noise")
 
 
 def decimate_power_complementary(y, q: int, beta: float = BETA) -> np.ndarray:
-    """``y`` low-passed (``|H|²`` a raised cosine about the new Nyquist frequency) and every ``q``-th sample kept."""
+    """``y`` low-passed (``|H|²`` a raised cosine about the new Nyquist frequency) and every ``q``-th sample
+    kept; ``q = 1``: ``y`` itself."""
+    if q == 1:
+        return np.asarray(y, dtype=float)
     n = len(y)
     f = np.fft.rfftfreq(n)  # cycles per sample
     f_n = 0.5 / q
@@ -84,7 +87,7 @@ def decimate_power_complementary(y, q: int, beta: float = BETA) -> np.ndarray:
 
 
 def one(args) -> dict:
-    index, q, seed = args
+    index, q, seed, duration, fps = args
     from vida_bayes.calibration import simulation_seeds
     from vida_bayes.cards import load_card
     from vida_bayes.fit.run import fit_signal
@@ -92,13 +95,13 @@ def one(args) -> dict:
 
     card = load_card("sailboat_pitch")
     sim_rng, fit_seed, _ = simulation_seeds(seed, index)
-    kwargs, theta = truth_from_prior(card, DURATION, FPS, sim_rng)
-    sim = simulate_oscillator(duration=DURATION, fps=FPS, rng=sim_rng, **kwargs)
+    kwargs, theta = truth_from_prior(card, duration, fps, sim_rng)
+    sim = simulate_oscillator(duration=duration, fps=fps, rng=sim_rng, **kwargs)
     y = decimate_power_complementary(np.asarray(sim.y, dtype=float), q)
-    trim = int(round(TRIM_S * FPS / q))
-    y = y[trim:-trim]
+    trim = int(round(TRIM_S * fps / q))
+    y = y[trim:-trim]  # the same samples whatever q (the filter's wrap-around at the ends)
     t0 = time.perf_counter()
-    fit = fit_signal(y, q / FPS, card, method="bayes", seed=fit_seed, progress=False, rest=calibration_rest(card))
+    fit = fit_signal(y, q / fps, card, method="bayes", seed=fit_seed, progress=False, rest=calibration_rest(card))
     elapsed = time.perf_counter() - t0
     names = fit.model.names
     draws = fit.theta.reshape(-1, fit.theta.shape[-1])
@@ -125,9 +128,11 @@ def main(argv=None) -> int:
     ap.add_argument("--q", type=int, default=6)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--duration", type=float, default=DURATION, help="record length (s)")
+    ap.add_argument("--fps", type=float, default=FPS, help="simulated frame rate")
     ap.add_argument("--out", type=Path, help="JSON-lines file the records are appended to; the summary is over all of it")
     a = ap.parse_args(argv)
-    tasks = [(i, a.q, a.seed) for i in range(a.first, a.first + a.records)]
+    tasks = [(i, a.q, a.seed, a.duration, a.fps) for i in range(a.first, a.first + a.records)]
     if a.jobs > 1:
         import multiprocessing as mp
 
@@ -140,7 +145,7 @@ def main(argv=None) -> int:
             f.writelines(json.dumps(r) + "\n" for r in rows)
         rows = [json.loads(line) for line in a.out.read_text().splitlines() if line.strip()]
     times = [r["fit_s"] for r in rows]
-    print(f"q = {a.q} ({FPS / a.q:g} fps), {len(rows)} records of N = {rows[0]['n']}: fit {np.mean(times):.1f} s "
+    print(f"{a.duration:g} s at {a.fps:g} fps, q = {a.q} ({a.fps / a.q:g} fps), {len(rows)} records of N = {rows[0]['n']}: fit {np.mean(times):.1f} s "
           f"wall on average (median {np.median(times):.1f}, min {min(times):.1f}, max {max(times):.1f}), "
           f"steps {np.median([r['steps'] for r in rows]):.0f} (median)")
     print("| quantity | 90 % coverage | mean z | sd z |\n|---|---|---|---|")
