@@ -510,8 +510,9 @@ def _inverse(c, key) -> ToeplitzInverse:
 
 def _fallback_solve(c, r, tol: float, key) -> np.ndarray:
     """``T⁻¹ r`` where conjugate gradients gave up: by the (kept) inverse of ``T`` with refinement, else by
-    Levinson recursion on ``r`` itself.  A kept inverse built from another ``T`` (a key reused) fails its
-    refinement and so falls through to Levinson: the answer never rests on the key."""
+    Levinson recursion on ``r`` itself.  The refinement is against this ``T``: a kept inverse of another
+    matrix (a key reused) gives this ``T``'s answer where it converges and Levinson's where it does not,
+    so the answer never rests on the key."""
     x = _inverse(c, key).solve(r, c, tol)
     return solve_toeplitz(c, r, check_finite=False) if x is None else x
 
