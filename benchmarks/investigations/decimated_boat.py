@@ -4,33 +4,35 @@
 it in log-posterior evaluations whose cost grows with N, although everything the card models lies
 below about 1.2 Hz (``band_hz``) and the frame rate's 15 Hz Nyquist band above it holds only
 tracking noise.  Low-pass filtering and decimating the record before the fit would cut N six-fold at
-5 fps.  Do the fit's intervals still cover the truth,
-and what does it save?
+5 fps.  Do the fit's intervals still cover the truth, and what does it save?
 
-**Answer: faster, and nearly right, but ζ comes out high.**  Over 16 records decimated to 5 fps
-(q = 6, N = 2,950), the fits took 24–48 s each on an idle machine (second run below; the first ran
-beside a 7-minute benchmark fit: 34–354 s), against 407 s for one undecimated fit at N = 18,000
-(``bench_speed.py long_boat``).  The 90 % intervals covered H_s, the draft 16 of 16, T_p, the hull
-length and σ_noise 15 of 16, f0 13 of 16 and ζ 14 of 16; but ζ's posterior medians sat high, mean z
-+0.82 and +0.74 in the two runs (+0.78 over 16: about 2.8 standard errors), so ζ is biased by most of a
-posterior sd.  Whether that is the decimation's or the long record's (the card is calibrated on 180 s
-records; on the tree card the long records' ζ is overdispersed, see long_window_coverage.py) these
-runs do not separate: that needs the same records fitted undecimated (7 minutes each).  So decimation
-is the design that can bring a 10-minute boat fit under a minute, and it must not ship as a card's
-default before that comparison and a ≥ 100-simulation calibration at N = 18,000.
+**Answer: yes, decimation leaves the posterior as it was and cuts the time; the ζ bias seen at
+10 minutes is the long record's, not the decimation's.**  At the calibration's size (180 s at 10 fps),
+the same 16 records fitted as recorded (q = 1) and decimated to 5 fps (q = 2) give the same posteriors:
+every mean z within 0.04 of a posterior sd but σ_noise's (+0.03 against +0.23; table below), and the
+same coverage but for one σ_noise interval, in 21.6 s a fit on average against 35.0 s (medians 11.9 and 18.6 s, fits only, two
+at a time).  On 16 records of 10 minutes at 30 fps decimated to 5 fps (q = 6, N = 2,950) the fits took
+24–48 s each on an idle machine (the first 8 ran beside a benchmark fit: 34–354 s), against 407 s for
+one undecimated fit at N = 18,000 (``bench_speed.py long_boat``), and covered H_s and the draft 16 of
+16, T_p, the hull length and σ_noise 15 of 16, ζ 14 and f0 13; but ζ's medians sat high there (mean
+z +0.78 over 16, about 2.8 standard errors; +0.39 at 180 s with or without decimation, about one
+standard error), which the paired runs put on the long records, not on the filter (the card is
+calibrated on 180 s; on the tree card the long records' ζ is overdispersed too, see
+long_window_coverage.py).  So decimation to the card's band is the design for long boat records; it
+is not yet a card key: it needs ζ at long N understood and a ≥ 100-simulation calibration at N = 18,000.
 
-Runs (``--records 8 --q 6``, then ``--first 8 --records 8 --q 6 --jobs 2 --out ...``; z = (log median −
-log truth) / posterior sd of the log; the binomial sd of 8 intervals at 90 % is 0.11):
+z = (log median − log truth) / posterior sd of the log; the binomial sd of 16 intervals at 90 % is
+0.075, of 8 0.11:
 
-| quantity | records 0–7: coverage, mean z, sd z | records 8–15 |
-|---|---|---|
-| f0 | 0.75, −0.25, 0.98 | 0.88, −0.04, 0.66 |
-| ζ | 0.88, +0.82, 1.21 | 0.88, +0.74, 1.03 |
-| H_s (the JONSWAP parameter) | 1.00, +0.12, 0.79 | 1.00, +0.36, 0.73 |
-| T_p | 1.00, −0.22, 0.89 | 0.88, +0.76, 0.75 |
-| hull length | 0.88, +0.10, 1.08 | 1.00, −0.13, 0.56 |
-| draft | 1.00, +0.05, 0.71 | 1.00, −0.04, 0.77 |
-| σ_noise (against σ / sqrt(q)) | 0.88, +0.33, 1.04 | 1.00, +0.18, 0.68 |
+| quantity | 180 s at 10 fps, q = 1: coverage, mean z, sd z | same records, q = 2 | 600 s at 30 fps, q = 6, records 0–7 | records 8–15 |
+|---|---|---|---|---|
+| f0 | 0.88, −0.26, 0.86 | 0.88, −0.24, 0.86 | 0.75, −0.25, 0.98 | 0.88, −0.04, 0.66 |
+| ζ | 0.88, +0.39, 1.29 | 0.88, +0.39, 1.31 | 0.88, +0.82, 1.21 | 0.88, +0.74, 1.03 |
+| H_s (the JONSWAP parameter) | 1.00, +0.13, 0.71 | 1.00, +0.11, 0.71 | 1.00, +0.12, 0.79 | 1.00, +0.36, 0.73 |
+| T_p | 0.88, +0.41, 1.02 | 0.88, +0.37, 1.03 | 1.00, −0.22, 0.89 | 0.88, +0.76, 0.75 |
+| hull length | 1.00, −0.06, 0.75 | 1.00, −0.06, 0.74 | 0.88, +0.10, 1.08 | 1.00, −0.13, 0.56 |
+| draft | 1.00, −0.18, 0.81 | 1.00, −0.17, 0.81 | 1.00, +0.05, 0.71 | 1.00, −0.04, 0.77 |
+| σ_noise (against σ / sqrt(q)) | 1.00, +0.03, 0.75 | 0.94, +0.23, 0.81 | 0.88, +0.33, 1.04 | 1.00, +0.18, 0.68 |
 
 The filter: a zero-phase low-pass whose power response ``|H|²`` is a raised cosine centred on the
 new Nyquist frequency ``f_N`` (1 below ``(1 - beta) f_N``, 0 above ``(1 + beta) f_N``, beta = 0.2), applied by
@@ -43,13 +45,15 @@ above ``(1 - beta) f_N`` = 2 Hz is negligible (the hull's gain falls as ``e^{-2k
 as ``f^-5``).
 
 Each record: parameters drawn from the card's prior (the calibration's ``truth_from_prior``),
-600 s simulated at 30 fps in the time domain, decimated, fitted with ``fit_signal`` as ``vida fit``
-fits (no fit folder).
+simulated in the time domain, decimated (``q = 1``: as recorded), fitted with ``fit_signal`` as ``vida
+fit`` fits (no fit folder).
 
-Run (from the repository root)::
+Run (from the repository root; the table's runs, all ``--jobs 2`` but the third, ``--jobs 1``)::
 
-    .venv/bin/python benchmarks/investigations/decimated_boat.py --records 8 --q 6 --out decimated.jsonl
-    .venv/bin/python benchmarks/investigations/decimated_boat.py --first 8 --records 8 --q 6 --out decimated.jsonl
+    .venv/bin/python benchmarks/investigations/decimated_boat.py --records 16 --q 1 --duration 180 --fps 10 --out a.jsonl
+    .venv/bin/python benchmarks/investigations/decimated_boat.py --records 16 --q 2 --duration 180 --fps 10 --out b.jsonl
+    .venv/bin/python benchmarks/investigations/decimated_boat.py --records 8 --q 6
+    .venv/bin/python benchmarks/investigations/decimated_boat.py --first 8 --records 8 --q 6 --out c.jsonl
 """
 from __future__ import annotations
 
