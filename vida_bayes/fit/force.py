@@ -369,14 +369,11 @@ def solve_covariance(c, r, tol: float = PCG_TOL, maxiter: int = PCG_MAX_ITER, ke
     levinson = rows if n < 2 else np.array([], dtype=int)
     if n >= 2 and len(rows):
         cc = c[rows]
-        embed = np.zeros((len(rows), 2 * n))
-        embed[:, :n] = cc
-        embed[:, n + 1 :] = cc[:, :0:-1]
-        eig = spfft.rfft(embed, axis=1).real  # the circulant of period 2N is symmetric: real eigenvalues
+        eig = ToeplitzInverse.embedding(cc)  # the circulant of period 2N is symmetric: real eigenvalues
         k = np.arange(n)
         chan = ((n - k) * cc + k * np.concatenate([cc[:, :1], cc[:, :0:-1]], axis=1)) / n
         eig_pre = spfft.rfft(chan, axis=1).real
-        matvec = lambda x, sel: spfft.irfft(spfft.rfft(x, 2 * n, axis=1) * eig[sel], 2 * n, axis=1)[:, :n]  # noqa: E731
+        matvec = lambda x, sel: ToeplitzInverse.matvec(eig[sel], x)  # noqa: E731
         precond = lambda x, sel: spfft.irfft(spfft.rfft(x, axis=1) / eig_pre[sel], n, axis=1)  # noqa: E731
         bound = tol * norm_r[rows]
         x = np.zeros((len(rows), n))
@@ -430,18 +427,20 @@ class ToeplitzInverse:
 
     @staticmethod
     def embedding(c) -> np.ndarray:
-        """Eigenvalues of the circulant of period ``2N`` that embeds the Toeplitz matrix of first row ``c``."""
-        n = len(c)
-        embed = np.zeros(2 * n)
-        embed[:n] = c
-        embed[n + 1 :] = c[:0:-1]
-        return spfft.rfft(embed).real
+        """Eigenvalues of the circulant of period ``2N`` that embeds the Toeplitz matrix of first row ``c``
+        (the last axis; rows of a 2-D ``c`` each)."""
+        c = np.asarray(c, dtype=float)
+        n = c.shape[-1]
+        embed = np.zeros(c.shape[:-1] + (2 * n,))
+        embed[..., :n] = c
+        embed[..., n + 1 :] = c[..., :0:-1]
+        return spfft.rfft(embed, axis=-1).real
 
     @staticmethod
     def matvec(eig, x) -> np.ndarray:
-        """``T x`` for the Toeplitz matrix whose :meth:`embedding` is ``eig`` (exact)."""
-        n = len(x)
-        return spfft.irfft(spfft.rfft(x, 2 * n) * eig, 2 * n)[:n]
+        """``T x`` for the Toeplitz matrix whose :meth:`embedding` is ``eig`` (exact; along the last axis)."""
+        n = x.shape[-1]
+        return spfft.irfft(spfft.rfft(x, 2 * n, axis=-1) * eig, 2 * n, axis=-1)[..., :n]
 
     def apply(self, r, transforms=None) -> np.ndarray:
         """``T⁻¹ r`` by the Gohberg–Semencul formula (rounding grows with ``T``'s condition number);
